@@ -1,0 +1,160 @@
+"""Value objects passed between the stages of the follow pipeline.
+
+All are frozen dataclasses with units in their field names. Body frame is FRD
+(forward, right, down); world frame is local NED with the origin at home.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+__all__ = [
+    "FlightMode",
+    "FollowState",
+    "Frame",
+    "TargetEstimate",
+    "Telemetry",
+    "VelocityCommand",
+]
+
+
+class FollowState(str, Enum):
+    """States of the follow state machine (see docs/architecture.md)."""
+
+    IDLE = "IDLE"
+    TRACKING = "TRACKING"
+    FOLLOWING = "FOLLOWING"
+    LOST = "LOST"
+    HOLD = "HOLD"
+
+
+class FlightMode(str, Enum):
+    """Autopilot flight modes as the app sees them (a subset of MAVSDK's FlightMode)."""
+
+    UNKNOWN = "UNKNOWN"
+    READY = "READY"
+    TAKEOFF = "TAKEOFF"
+    HOLD = "HOLD"
+    MISSION = "MISSION"
+    RETURN_TO_LAUNCH = "RETURN_TO_LAUNCH"
+    LAND = "LAND"
+    OFFBOARD = "OFFBOARD"
+    FOLLOW_ME = "FOLLOW_ME"
+    MANUAL = "MANUAL"
+    ALTCTL = "ALTCTL"
+    POSCTL = "POSCTL"
+    ACRO = "ACRO"
+    STABILIZED = "STABILIZED"
+    RATTITUDE = "RATTITUDE"
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One camera frame: BGR uint8 image, capture time on the monotonic clock, sequence index."""
+
+    index: int
+    t_capture_s: float
+    image_bgr: np.ndarray
+
+    @property
+    def width_px(self) -> int:
+        """Image width in pixels."""
+        return int(self.image_bgr.shape[1])
+
+    @property
+    def height_px(self) -> int:
+        """Image height in pixels."""
+        return int(self.image_bgr.shape[0])
+
+
+@dataclass(frozen=True)
+class VelocityCommand:
+    """A body-frame (heading) velocity setpoint, as MAVSDK's VelocityBodyYawspeed."""
+
+    forward_m_s: float = 0.0
+    right_m_s: float = 0.0
+    down_m_s: float = 0.0
+    yaw_rate_deg_s: float = 0.0
+
+    @staticmethod
+    def zero() -> VelocityCommand:
+        """The all-zero command: hover in place."""
+        return VelocityCommand()
+
+    @property
+    def is_zero(self) -> bool:
+        """True when every component is exactly zero."""
+        return (
+            self.forward_m_s == 0.0
+            and self.right_m_s == 0.0
+            and self.down_m_s == 0.0
+            and self.yaw_rate_deg_s == 0.0
+        )
+
+    @property
+    def is_finite(self) -> bool:
+        """True when no component is NaN or infinite."""
+        return all(
+            math.isfinite(v)
+            for v in (self.forward_m_s, self.right_m_s, self.down_m_s, self.yaw_rate_deg_s)
+        )
+
+    @property
+    def horizontal_speed_m_s(self) -> float:
+        """Horizontal speed magnitude."""
+        return math.hypot(self.forward_m_s, self.right_m_s)
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """A snapshot of the vehicle's state as reported by the flight link."""
+
+    t_s: float = 0.0
+    north_m: float = 0.0
+    east_m: float = 0.0
+    down_m: float = 0.0
+    vel_north_m_s: float = 0.0
+    vel_east_m_s: float = 0.0
+    vel_down_m_s: float = 0.0
+    roll_deg: float = 0.0
+    pitch_deg: float = 0.0
+    yaw_deg: float = 0.0
+    relative_altitude_m: float = 0.0
+    battery_remaining_pct: float = 100.0
+    flight_mode: FlightMode = FlightMode.UNKNOWN
+    armed: bool = False
+    in_air: bool = False
+    health_ok: bool = False
+    connected: bool = False
+
+    @property
+    def height_m(self) -> float:
+        """Height above home, from the local position."""
+        return -self.down_m
+
+
+@dataclass(frozen=True)
+class TargetEstimate:
+    """Where the target is relative to the vehicle, derived from a tracked box.
+
+    Angles are from the camera's optical axis: bearing right positive, elevation down
+    positive. Range is horizontal ground distance from the vehicle. Target velocity is
+    in NED.
+    """
+
+    t_s: float
+    box_xywh_px: tuple[float, float, float, float]
+    score: float
+    bearing_deg: float
+    elevation_deg: float
+    range_m: float
+    range_source: str  # "ground" (flat-ground ray cast) or "box" (box-size fallback)
+    error_x_norm: float  # box centre offset from image centre, -1..1 of half-width
+    error_y_norm: float  # box centre offset from image centre, -1..1 of half-height
+    target_vel_north_m_s: float = 0.0
+    target_vel_east_m_s: float = 0.0
+    valid: bool = True
