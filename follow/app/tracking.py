@@ -1,0 +1,207 @@
+"""The tracking worker: runs a tracker in its own thread, on the newest frame only.
+
+Inference never runs on the event loop. Frames arrive through a ``LatestSlot``, so a
+slow tracker skips frames (counted) instead of queueing them. A selection initialises
+the tracker on the frame the operator chose; results carry a ``generation`` number so
+that results of a cancelled or replaced target are recognised and ignored.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import logging
+import statistics
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from follow.app.latest import LatestSlot
+from follow.types import Frame
+
+__all__ = ["FrameTracker", "TrackUpdate", "TrackingStats", "TrackingWorker"]
+
+_log = logging.getLogger(__name__)
+
+
+class _Result(Protocol):
+    box_xywh: tuple[float, float, float, float]
+    score: float
+    lost: bool
+
+
+class FrameTracker(Protocol):
+    """What the worker drives: ``init`` on a frame and a box, then ``update`` per frame."""
+
+    def init(self, frame: Frame, box_xywh_px: tuple[float, float, float, float]) -> None:
+        """Start tracking the box on this frame."""
+
+    def update(self, frame: Frame) -> _Result:
+        """Track on a new frame."""
+
+
+@dataclass(frozen=True)
+class TrackUpdate:
+    """One tracker result with its timing."""
+
+    generation: int
+    frame_index: int
+    t_capture_s: float
+    t_result_s: float
+    box_xywh_px: tuple[float, float, float, float]
+    score: float
+    lost: bool
+    infer_ms: float
+
+
+@dataclass(frozen=True)
+class TrackingStats:
+    """Throughput and latency of the tracker over the recent window."""
+
+    fps: float
+    infer_ms_p50: float
+    infer_ms_p95: float
+    frames_skipped: int
+    updates: int
+
+
+@dataclass
+class _Select:
+    frame: Frame
+    box_xywh_px: tuple[float, float, float, float]
+    future: concurrent.futures.Future[int]
+
+
+class TrackingWorker:
+    """Runs ``tracker`` in a dedicated thread on the newest submitted frame."""
+
+    def __init__(self, tracker: FrameTracker, clock: Callable[[], float] = time.monotonic) -> None:
+        self._tracker = tracker
+        self._clock = clock
+        self._frames: LatestSlot[Frame] = LatestSlot()
+        self.results: LatestSlot[TrackUpdate] = LatestSlot()
+        self._lock = threading.Lock()
+        self._pending_select: _Select | None = None
+        self._generation = 0
+        self._active = False
+        self._stop = threading.Event()
+        self._infer_ms: deque[float] = deque(maxlen=120)
+        self._done_t: deque[float] = deque(maxlen=120)
+        self._updates = 0
+        self._thread = threading.Thread(target=self._run, name="tracking", daemon=True)
+
+    # -- control, from any thread ---------------------------------------------------
+    def start(self) -> None:
+        """Start the worker thread."""
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the worker thread and wait for it."""
+        self._stop.set()
+        self._frames.close()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5.0)
+
+    def submit(self, frame: Frame) -> None:
+        """Offer a frame; an unprocessed older frame is dropped."""
+        self._frames.put(frame)
+
+    def select(
+        self, frame: Frame, box_xywh_px: tuple[float, float, float, float]
+    ) -> concurrent.futures.Future[int]:
+        """Ask to (re)initialise on ``frame``; the future gives the new generation or the
+        tracker's error."""
+        fut: concurrent.futures.Future[int] = concurrent.futures.Future()
+        with self._lock:
+            if self._pending_select is not None:
+                self._pending_select.future.set_exception(RuntimeError("superseded"))
+            self._pending_select = _Select(frame, box_xywh_px, fut)
+        self._frames.put(frame)  # wake the worker
+        return fut
+
+    def cancel(self) -> int:
+        """Stop tracking; results of the old target are ignored from now on."""
+        with self._lock:
+            self._active = False
+            self._generation += 1
+            return self._generation
+
+    @property
+    def generation(self) -> int:
+        """The generation of the current target (results of others are stale)."""
+        return self._generation
+
+    @property
+    def active(self) -> bool:
+        """Whether a target is being tracked."""
+        return self._active
+
+    def stats(self) -> TrackingStats:
+        """Recent tracker fps and inference latency."""
+        infer = list(self._infer_ms)
+        done = list(self._done_t)
+        span_s = done[-1] - done[0] if len(done) >= 2 else 0.0
+        fps = (len(done) - 1) / span_s if span_s > 0.0 else 0.0
+        return TrackingStats(
+            fps=fps,
+            infer_ms_p50=statistics.median(infer) if infer else 0.0,
+            infer_ms_p95=float(np.percentile(infer, 95)) if infer else 0.0,
+            frames_skipped=self._frames.dropped,
+            updates=self._updates,
+        )
+
+    # -- the worker thread -------------------------------------------------------------
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            frame = self._frames.wait_take(0.1)
+            with self._lock:
+                pending, self._pending_select = self._pending_select, None
+            if pending is not None:
+                self._do_select(pending)
+                continue
+            if frame is None or not self._active:
+                continue
+            self._do_update(frame)
+
+    def _do_select(self, sel: _Select) -> None:
+        try:
+            self._tracker.init(sel.frame, sel.box_xywh_px)
+        except Exception as exc:  # reported to the requester, never kills the worker
+            sel.future.set_exception(exc)
+            return
+        with self._lock:
+            self._generation += 1
+            self._active = True
+            generation = self._generation
+        sel.future.set_result(generation)
+
+    def _do_update(self, frame: Frame) -> None:
+        generation = self._generation
+        t0 = self._clock()
+        try:
+            result = self._tracker.update(frame)
+        except Exception:
+            _log.exception("tracker update failed on frame %d", frame.index)
+            return
+        t1 = self._clock()
+        if generation != self._generation:
+            return  # target cancelled or replaced meanwhile
+        self._infer_ms.append((t1 - t0) * 1000.0)
+        self._done_t.append(t1)
+        self._updates += 1
+        self.results.put(
+            TrackUpdate(
+                generation=generation,
+                frame_index=frame.index,
+                t_capture_s=frame.t_capture_s,
+                t_result_s=t1,
+                box_xywh_px=tuple(float(v) for v in result.box_xywh),  # type: ignore[arg-type]
+                score=float(result.score),
+                lost=bool(result.lost),
+                infer_ms=(t1 - t0) * 1000.0,
+            )
+        )
