@@ -1,0 +1,66 @@
+"""Feature fusion and the classification / regression heads (``new``, spec section 4)."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from tracker.models.correlation import xcorr_depthwise
+
+__all__ = ["ClsAndLoc"]
+
+
+def _conv_gn_relu(c_in: int, c_out: int) -> list[nn.Module]:
+    return [nn.Conv2d(c_in, c_out, 3, padding=1), nn.GroupNorm(32, c_out), nn.ReLU(inplace=True)]
+
+
+def _conv_bn_relu(channels: int) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(channels, channels, kernel_size=3),
+        nn.BatchNorm2d(channels),
+        nn.ReLU(inplace=True),
+    )
+
+
+class ClsAndLoc(nn.Module):
+    """Fuses the layer-5 correlation with the APN map and predicts cls1/cls2/cls3/loc.
+
+    ``conv2`` acts on the template only (see :meth:`template_kernel`).
+    """
+
+    def __init__(self, channels: int = 256, apn_channels: int = 384) -> None:
+        super().__init__()
+        c = channels
+        self.conv1 = _conv_bn_relu(c)
+        self.conv2 = _conv_bn_relu(c)
+        self.convloc = nn.Sequential(
+            *_conv_gn_relu(c, c), *_conv_gn_relu(c, c), nn.Conv2d(c, 4, 3, padding=1)
+        )
+        self.convcls = nn.Sequential(*_conv_gn_relu(c, c), *_conv_gn_relu(c, c))
+        self.conv_offset = nn.Sequential(*_conv_gn_relu(apn_channels, c), nn.Conv2d(c, c, 3))
+        self.add = nn.ConvTranspose2d(2 * c, c, kernel_size=3, stride=1)
+        self.resize = nn.Sequential(*_conv_gn_relu(c, c), nn.Conv2d(c, c, 3))
+        self.cls1 = nn.Conv2d(c, 2, 3, padding=1)
+        self.cls2 = nn.Conv2d(c, 2, 3, padding=1)
+        self.cls3 = nn.Conv2d(c, 1, 3, padding=1)
+        self.relu = nn.ReLU(inplace=True)
+        for m in self.modules():
+            if isinstance(m, nn.Conv2d):
+                nn.init.normal_(m.weight, std=0.01)
+                nn.init.zeros_(m.bias)
+
+    def template_kernel(self, z5: torch.Tensor) -> torch.Tensor:
+        """Template-side conv (``conv2``) on the template layer-5 map: 256x6x6 -> 256x4x4."""
+        out: torch.Tensor = self.conv2(z5)
+        return out
+
+    def forward(
+        self, x5: torch.Tensor, kernel: torch.Tensor, apn_corr: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Return (cls1, cls2, cls3, loc) maps, each 21x21, for search layer-5 map ``x5``."""
+        corr = xcorr_depthwise(self.conv1(x5), kernel)
+        fused = torch.cat((self.resize(corr), self.conv_offset(apn_corr)), dim=1)
+        feat = self.add(self.relu(fused))
+        cls_feat = self.convcls(feat)
+        loc: torch.Tensor = self.convloc(feat)
+        return self.cls1(cls_feat), self.cls2(cls_feat), self.cls3(cls_feat), loc
