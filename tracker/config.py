@@ -1,0 +1,68 @@
+"""Inference settings of the SiamAPN tracker, with the official values as defaults."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+__all__ = ["Precision", "TrackerConfig"]
+
+Precision = Literal["fp32", "bf16", "fp16", "auto"]
+_PRECISIONS = ("fp32", "bf16", "fp16", "auto")
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Hyper-parameters of :class:`tracker.SiamAPNTracker` (spec section 6).
+
+    Defaults are the values of the official ``experiments/config.yaml``.
+
+    ``lost_score_threshold`` is compared with the frame's score, which is the official
+    ``best_score``: the combined, un-penalised score ``(w1*p1 + w2*p2 + w3*q3) / 3`` of the
+    chosen cell, where ``p1``, ``p2`` are foreground probabilities in [0, 1] and ``q3`` is
+    the raw centre-ness logit (unbounded). The score is therefore not bounded to [0, 1]:
+    with the default weights, ``p1 = p2 = 1`` and ``q3 = 0`` give 0.727. A result is
+    ``lost`` when its score is strictly below the threshold. The official tracker has no
+    such state; set the threshold to ``-inf`` to never report lost.
+
+    ``precision``: ``"fp32"`` is the exact path; ``"bf16"`` runs the network in bfloat16
+    (fast on CPUs with AMX/AVX512-BF16 and on CUDA); ``"fp16"`` in half precision (CUDA);
+    ``"auto"`` picks fp16 on CUDA, bf16 on a CPU that supports it, else fp32.
+    """
+
+    exemplar_size_px: int = 127
+    instance_size_px: int = 287
+    context_amount: float = 0.5
+    stride_px: int = 8
+    penalty_k: float = 0.08
+    window_influence: float = 0.4364
+    lr: float = 0.302
+    score_weights: tuple[float, float, float] = (1.18, 1.0, 1.0)
+    cls3_raw_logit: bool = True
+    min_size_px: float = 10.0
+    lost_score_threshold: float = 0.25
+    precision: Precision = "fp32"
+
+    def __post_init__(self) -> None:
+        if self.exemplar_size_px < 1 or self.instance_size_px <= self.exemplar_size_px:
+            raise ValueError("need 1 <= exemplar_size_px < instance_size_px")
+        if (self.instance_size_px - self.exemplar_size_px) % self.stride_px:
+            raise ValueError("instance_size_px - exemplar_size_px must be a multiple of stride_px")
+        if not 0.0 <= self.window_influence <= 1.0:
+            raise ValueError(f"window_influence must be in [0, 1], got {self.window_influence}")
+        if len(self.score_weights) != 3:
+            raise ValueError("score_weights must hold three weights (cls1, cls2, cls3)")
+        for name in ("context_amount", "penalty_k", "lr", "min_size_px"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be finite and >= 0, got {value}")
+        if math.isnan(self.lost_score_threshold):
+            raise ValueError("lost_score_threshold must not be NaN")
+        if self.precision not in _PRECISIONS:
+            raise ValueError(f"precision must be one of {_PRECISIONS}, got {self.precision!r}")
+
+    @property
+    def score_size(self) -> int:
+        """Side of the score map (21 at 127/287/8)."""
+        return (self.instance_size_px - self.exemplar_size_px) // self.stride_px + 1

@@ -1,0 +1,154 @@
+"""The stateful SiamAPN tracker (the official per-frame procedure, spec section 6)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from tracker.config import TrackerConfig
+from tracker.crop import get_subwindow
+from tracker.errors import TrackerError
+from tracker.inference import InferenceModel, resolve_precision
+from tracker.models import HeadOutputs, SiamAPN, TemplateFeatures
+from tracker.postprocess import decide_step, hanning_window
+from tracker.types import TrackResult
+from tracker.validation import check_box, check_frame
+
+__all__ = ["NotInitialisedError", "SiamAPNTracker", "TrackerState"]
+
+
+class NotInitialisedError(TrackerError, RuntimeError):
+    """``update`` was called before ``init``."""
+
+
+@dataclass(frozen=True)
+class TrackerState:
+    """The per-target state between frames: centre and size in frame pixels, padding mean."""
+
+    centre_xy: tuple[float, float]
+    size_wh: tuple[float, float]
+    channel_mean_bgr: tuple[float, float, float]
+
+
+class SiamAPNTracker:
+    """SiamAPN single-object tracker; satisfies :class:`tracker.Tracker`.
+
+    The tracker works on its own copy of ``model`` prepared for ``config.precision`` on
+    ``device``. Template features (and the template-side convs of the APN and heads) are
+    computed once in :meth:`init`.
+    """
+
+    def __init__(
+        self,
+        model: SiamAPN,
+        config: TrackerConfig | None = None,
+        device: str | torch.device = "cpu",
+    ) -> None:
+        self.config = config or TrackerConfig()
+        self.device = torch.device(device)
+        self.precision = resolve_precision(self.config.precision, self.device)
+        self._model = InferenceModel(model, self.precision, self.device)
+        self._window = hanning_window(self.config.score_size)
+        self._state: TrackerState | None = None
+        self._template: TemplateFeatures | None = None
+
+    @property
+    def state(self) -> TrackerState | None:
+        """The current target state, or ``None`` before :meth:`init`."""
+        return self._state
+
+    def restore(self, state: TrackerState) -> None:
+        """Continue from ``state`` (e.g. another tracker's) keeping this tracker's template."""
+        if self._template is None:
+            raise NotInitialisedError("call init() before restore()")
+        self._state = state
+
+    def _crop(self, frame: np.ndarray, side: float, model_size: int) -> torch.Tensor:
+        assert self._state is not None
+        crop = get_subwindow(
+            frame,
+            self._state.centre_xy,
+            model_size,
+            max(1, round(side)),
+            np.asarray(self._state.channel_mean_bgr),
+        )
+        return self._model.to_input(torch.from_numpy(crop))
+
+    def _context_side(self) -> float:
+        assert self._state is not None
+        w, h = self._state.size_wh
+        context = self.config.context_amount * (w + h)
+        return math.sqrt((w + context) * (h + context))
+
+    def init(self, frame_bgr: np.ndarray, box_xywh: Sequence[float]) -> None:
+        """Start on ``box_xywh`` (x, y, w, h pixels; may reach outside the frame)."""
+        frame = check_frame(frame_bgr)
+        x, y, w, h = check_box(box_xywh, (frame.shape[1], frame.shape[0]))
+        mean = frame.reshape(-1, 3).mean(axis=0)
+        self._state = TrackerState(
+            centre_xy=(x + (w - 1) / 2.0, y + (h - 1) / 2.0),
+            size_wh=(w, h),
+            channel_mean_bgr=(float(mean[0]), float(mean[1]), float(mean[2])),
+        )
+        side = round(self._context_side())
+        with torch.inference_mode():
+            z = self._crop(frame, side, self.config.exemplar_size_px)
+            self._template = self._model.net.template(z)
+
+    def head_outputs(self, frame_bgr: np.ndarray) -> tuple[HeadOutputs, float]:
+        """Network outputs for the search crop of ``frame_bgr`` at the current state.
+
+        Returns the outputs and ``scale_z`` (model pixels per frame pixel); no state change.
+        """
+        if self._state is None or self._template is None:
+            raise NotInitialisedError("call init() before update()")
+        frame = check_frame(frame_bgr)
+        sz = self._context_side()
+        scale_z = self.config.exemplar_size_px / sz
+        side = sz * self.config.instance_size_px / self.config.exemplar_size_px
+        with torch.inference_mode():
+            x = self._crop(frame, side, self.config.instance_size_px)
+            outputs = self._model.net.track(x, self._template)
+        return outputs, scale_z
+
+    def update(self, frame_bgr: np.ndarray) -> TrackResult:
+        """Track into ``frame_bgr`` (any size, HxWx3 uint8) and return the new box."""
+        outputs, scale_z = self.head_outputs(frame_bgr)
+        state = self._state
+        assert state is not None
+        maps = [
+            t[0].float().cpu().numpy()
+            for t in (outputs.cls1, outputs.cls2, outputs.cls3, outputs.loc, outputs.shape)
+        ]
+        decision = decide_step(
+            *maps,
+            centre_xy=state.centre_xy,
+            size_wh=state.size_wh,
+            scale_z=scale_z,
+            config=self.config,
+            window=self._window,
+        )
+        values = (*decision.centre_xy, *decision.size_wh, decision.score)
+        if not all(math.isfinite(v) for v in values):
+            return TrackResult(box_xywh=self._box(state), score=float("-inf"), lost=True)
+        height, width = frame_bgr.shape[:2]
+        lo = self.config.min_size_px
+        cx = min(max(decision.centre_xy[0], 0.0), float(width))
+        cy = min(max(decision.centre_xy[1], 0.0), float(height))
+        w = max(lo, min(decision.size_wh[0], float(width)))
+        h = max(lo, min(decision.size_wh[1], float(height)))
+        self._state = TrackerState((cx, cy), (w, h), state.channel_mean_bgr)
+        return TrackResult(
+            box_xywh=self._box(self._state),
+            score=decision.score,
+            lost=decision.score < self.config.lost_score_threshold,
+        )
+
+    @staticmethod
+    def _box(state: TrackerState) -> tuple[float, float, float, float]:
+        (cx, cy), (w, h) = state.centre_xy, state.size_wh
+        return (cx - w / 2.0, cy - h / 2.0, w, h)
