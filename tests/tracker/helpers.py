@@ -14,7 +14,9 @@ def trained_like_model(seed: int = 0, anchor_side: float = 0.22) -> SiamAPN:
     ``D`` is positive around ``anchor_side`` (anchors of about 2*143*anchor_side px), so
     anchors are valid and boxes are sensible."""
     gen = torch.Generator().manual_seed(seed)
-    model = build_siamapn()
+    with torch.random.fork_rng():
+        torch.manual_seed(seed)
+        model = build_siamapn()
     with torch.no_grad():
         for module in model.modules():
             if isinstance(module, nn.BatchNorm2d):

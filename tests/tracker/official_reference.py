@@ -21,7 +21,9 @@ W1, W2, W3 = 1.18, 1.0, 1.0
 
 def _xcorr(x: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
     b, c = k.shape[:2]
-    out = F.conv2d(x.reshape(1, b * c, *x.shape[2:]), k.reshape(b * c, 1, *k.shape[2:]), groups=b * c)
+    out = F.conv2d(
+        x.reshape(1, b * c, *x.shape[2:]), k.reshape(b * c, 1, *k.shape[2:]), groups=b * c
+    )
     return out.reshape(b, c, *out.shape[2:])
 
 
@@ -74,7 +76,9 @@ class OfficialReference:
         sz = round(np.sqrt(wz * hz))
         self.avg = np.mean(img, axis=(0, 1))
         with torch.no_grad():
-            self.z4, self.z5 = self.model.backbone(subwindow(img, self.center, EXEMPLAR, sz, self.avg))
+            self.z4, self.z5 = self.model.backbone(
+                subwindow(img, self.center, EXEMPLAR, sz, self.avg)
+            )
 
     def _network(self, x):
         m = self.model
@@ -130,7 +134,9 @@ class OfficialReference:
             pad = (w + h) * 0.5
             return np.sqrt((w + pad) * (h + pad))
 
-        s_c = change(size_of(box[2], box[3]) / size_of(self.size[0] * scale_z, self.size[1] * scale_z))
+        s_c = change(
+            size_of(box[2], box[3]) / size_of(self.size[0] * scale_z, self.size[1] * scale_z)
+        )
         r_c = change((self.size[0] / (self.size[1] + 1e-5)) / (box[2] / (box[3] + 1e-5)))
         penalty = np.exp(-(r_c * s_c - 1) * PENALTY_K)
         pscore = penalty * score * (1 - WINDOW_INFLUENCE) + self.window * WINDOW_INFLUENCE

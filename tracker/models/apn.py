@@ -45,9 +45,7 @@ class APN(nn.Module):
         out: torch.Tensor = self.conv2(z4)
         return out
 
-    def forward(
-        self, x4: torch.Tensor, kernel: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, x4: torch.Tensor, kernel: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Return (``D`` 4x21x21, correlation map ``A`` 384x21x21) for search map ``x4``."""
         corr = xcorr_depthwise(self.conv1(x4), kernel)
         shape: torch.Tensor = self.conv_shape(corr)
