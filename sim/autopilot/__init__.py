@@ -1,0 +1,32 @@
+"""A PX4-like MAVLink autopilot (pymavlink) flying the sim multicopter.
+
+``SimVehicle`` runs in-process for tests; ``follow sim-vehicle`` runs it standalone.
+MAVSDK, a ground station or MAVProxy cannot tell it from PX4 SITL for what they use:
+discovery, modes, commands, parameters, telemetry streams and offboard setpoints.
+"""
+
+from sim.autopilot.commander import Commander, MavResult, OffboardSetpoint
+from sim.autopilot.config import DEFAULT_STREAM_RATES_HZ, AutopilotConfig, AutopilotConfigError
+from sim.autopilot.modes import LandedState, Px4Mode
+from sim.autopilot.params import ParamError, ParamStore
+from sim.autopilot.scheduler import PeriodicScheduler, RateStats
+from sim.autopilot.vehicle import SetpointRecord, SimVehicle, SimVehicleError, VehicleTruth
+
+__all__ = [
+    "DEFAULT_STREAM_RATES_HZ",
+    "AutopilotConfig",
+    "AutopilotConfigError",
+    "Commander",
+    "LandedState",
+    "MavResult",
+    "OffboardSetpoint",
+    "ParamError",
+    "ParamStore",
+    "PeriodicScheduler",
+    "Px4Mode",
+    "RateStats",
+    "SetpointRecord",
+    "SimVehicle",
+    "SimVehicleError",
+    "VehicleTruth",
+]

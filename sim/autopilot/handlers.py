@@ -1,0 +1,277 @@
+"""What the sim autopilot does with each MAVLink message it receives."""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from typing import TYPE_CHECKING, Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from sim.autopilot.commander import MavResult, OffboardSetpoint
+from sim.autopilot.modes import Px4Mode
+from sim.autopilot.params import ParamError
+from sim.autopilot.telemetry import MESSAGE_IDS, autopilot_version
+from sim.autopilot.telemetry import build_message as build_stream_message
+
+if TYPE_CHECKING:
+    from sim.autopilot.link import MavlinkUdpLink
+    from sim.autopilot.vehicle import SimVehicle
+
+__all__ = ["MessageHandler"]
+
+_LOG = logging.getLogger(__name__)
+
+_FORCE_MAGIC = 21196
+_STREAM_BY_ID = {msg_id: name for name, msg_id in MESSAGE_IDS.items()}
+_FRAME_LOCAL_NED = mavlink.MAV_FRAME_LOCAL_NED
+_FRAME_LOCAL_OFFSET_NED = mavlink.MAV_FRAME_LOCAL_OFFSET_NED
+_FRAME_BODY_NED = mavlink.MAV_FRAME_BODY_NED
+_FRAME_BODY_OFFSET_NED = mavlink.MAV_FRAME_BODY_OFFSET_NED
+_IGNORE_POSITION = 0b111
+_IGNORE_VELOCITY = 0b111 << 3
+_IGNORE_YAW = 1 << 10
+_IGNORE_YAW_RATE = 1 << 11
+
+
+def _for_us(msg: Any) -> bool:
+    return getattr(msg, "target_system", 0) in (0, 1) and getattr(msg, "target_component", 0) in (
+        0,
+        1,
+    )
+
+
+def _param_name(raw: Any) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", errors="replace")
+    return str(raw).split("\x00", 1)[0]
+
+
+class MessageHandler:
+    """Dispatches received messages to the commander, parameters and streams."""
+
+    def __init__(self, vehicle: SimVehicle) -> None:
+        self._vehicle = vehicle
+        self.ignored_setpoints = 0
+
+    def handle(self, msg: Any, link: MavlinkUdpLink) -> None:
+        """Handle one message received on ``link`` (answers go back on the same link)."""
+        kind = msg.get_type()
+        if kind == "SET_POSITION_TARGET_LOCAL_NED":
+            self._setpoint(msg)
+        elif kind in ("COMMAND_LONG", "COMMAND_INT"):
+            self._command(msg, link)
+        elif kind == "PARAM_REQUEST_READ":
+            self._param_read(msg, link)
+        elif kind == "PARAM_REQUEST_LIST":
+            self._param_list(msg, link)
+        elif kind == "PARAM_SET":
+            self._param_set(msg, link)
+        elif kind == "PING":
+            if msg.target_system == 0:
+                link.send(
+                    mavlink.MAVLink_ping_message(
+                        msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()
+                    )
+                )
+        elif kind == "TIMESYNC" and msg.tc1 == 0:
+            link.send(mavlink.MAVLink_timesync_message(time.monotonic_ns(), msg.ts1))
+
+    # -- offboard setpoints ---------------------------------------------------------------
+
+    def _setpoint(self, msg: Any) -> None:
+        if not _for_us(msg):
+            return
+        v = self._vehicle
+        v.record_setpoint(msg)
+        mask = int(msg.type_mask)
+        frame = int(msg.coordinate_frame)
+        if frame not in (
+            _FRAME_LOCAL_NED,
+            _FRAME_LOCAL_OFFSET_NED,
+            _FRAME_BODY_NED,
+            _FRAME_BODY_OFFSET_NED,
+        ):
+            self.ignored_setpoints += 1
+            return
+        yaw_rad = None if mask & _IGNORE_YAW else float(msg.yaw)
+        yaw_rate = None if mask & _IGNORE_YAW_RATE else float(msg.yaw_rate)
+        with v.lock:
+            current_yaw = v.commander.vehicle.state().yaw_rad
+            body = frame in (_FRAME_BODY_NED, _FRAME_BODY_OFFSET_NED)
+            if not mask & _IGNORE_VELOCITY:
+                vx, vy, vz = float(msg.vx), float(msg.vy), float(msg.vz)
+                if body:  # PX4 rotates body setpoints by yaw only (heading frame)
+                    c, s = math.cos(current_yaw), math.sin(current_yaw)
+                    vx, vy = c * vx - s * vy, s * vx + c * vy
+                sp = OffboardSetpoint(vx, vy, vz, yaw_rate_rad_s=yaw_rate, yaw_rad=yaw_rad)
+            elif not mask & _IGNORE_POSITION and not body:
+                sp = OffboardSetpoint(
+                    yaw_rate_rad_s=yaw_rate,
+                    yaw_rad=yaw_rad,
+                    north_m=float(msg.x),
+                    east_m=float(msg.y),
+                    down_m=float(msg.z),
+                )
+            else:
+                self.ignored_setpoints += 1
+                return
+            if not all(
+                math.isfinite(x) for x in (sp.vel_north_m_s, sp.vel_east_m_s, sp.vel_down_m_s)
+            ):
+                self.ignored_setpoints += 1
+                return
+            v.commander.on_setpoint(sp)
+
+    # -- commands -------------------------------------------------------------------------
+
+    def _command(self, msg: Any, link: MavlinkUdpLink) -> None:
+        if not _for_us(msg):
+            return
+        if msg.get_type() == "COMMAND_INT":
+            p = [msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z]
+        else:
+            p = [
+                msg.param1,
+                msg.param2,
+                msg.param3,
+                msg.param4,
+                msg.param5,
+                msg.param6,
+                msg.param7,
+            ]
+        command = int(msg.command)
+        try:
+            result, follow_up = self._run_command(command, p)
+        except (ValueError, OverflowError) as exc:
+            _LOG.warning("command %d with bad parameters %s: %s", command, p, exc)
+            result, follow_up = MavResult.DENIED, None
+        link.send(
+            mavlink.MAVLink_command_ack_message(
+                command, int(result), 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+            )
+        )
+        if follow_up is not None:
+            link.send(follow_up)
+
+    def _run_command(self, command: int, p: list[float]) -> tuple[MavResult, Any]:
+        v = self._vehicle
+        c = v.commander
+        if command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            force = int(p[1]) == _FORCE_MAGIC if math.isfinite(p[1]) else False
+            with v.lock:
+                return (c.arm(force) if p[0] > 0.5 else c.disarm(force)), None
+        if command == mavlink.MAV_CMD_NAV_TAKEOFF:
+            with v.lock:
+                alt = None
+                if math.isfinite(p[6]):
+                    alt = p[6] - (v.config.home_alt_amsl_m - c.home_ned_m[2])
+                return c.takeoff(alt), None
+        if command == mavlink.MAV_CMD_NAV_LAND:
+            with v.lock:
+                return c.land(), None
+        if command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            with v.lock:
+                return c.set_mode(Px4Mode.RTL), None
+        if command == mavlink.MAV_CMD_DO_SET_MODE:
+            mode = Px4Mode.from_main_sub(int(p[1]), int(p[2])) if int(p[0]) & 1 else None
+            if mode is None:
+                return MavResult.DENIED, None
+            with v.lock:
+                return c.set_mode(mode), None
+        if command == mavlink.MAV_CMD_DO_CHANGE_SPEED:
+            if math.isfinite(p[1]) and p[1] > 0.0:
+                v.params.set("MPC_XY_CRUISE", p[1])
+                return MavResult.ACCEPTED, None
+            return MavResult.DENIED, None
+        if command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            return self._set_interval(int(p[0]), p[1]), None
+        if command == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
+            name = _STREAM_BY_ID.get(int(p[0]))
+            if name is None:
+                return MavResult.DENIED, None
+            rate = v.scheduler.rate(name)
+            interval = int(1e6 / rate) if rate > 0 else -1
+            return MavResult.ACCEPTED, mavlink.MAVLink_message_interval_message(int(p[0]), interval)
+        if command == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            return self._request_message(int(p[0]))
+        if command == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            return MavResult.ACCEPTED, autopilot_version(v.uid)
+        return MavResult.UNSUPPORTED, None
+
+    def _set_interval(self, msg_id: int, interval_us: float) -> MavResult:
+        name = _STREAM_BY_ID.get(msg_id)
+        if name is None:
+            return MavResult.DENIED
+        if interval_us == 0 or not math.isfinite(interval_us):
+            rate = self._vehicle.config.stream_rate_hz(name)
+        elif interval_us < 0:
+            rate = 0.0
+        else:
+            rate = min(1e6 / interval_us, 500.0)
+        self._vehicle.scheduler.set_rate(name, rate)
+        return MavResult.ACCEPTED
+
+    def _request_message(self, msg_id: int) -> tuple[MavResult, Any]:
+        v = self._vehicle
+        if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return MavResult.ACCEPTED, autopilot_version(v.uid)
+        name = _STREAM_BY_ID.get(msg_id)
+        if name is None:
+            return MavResult.UNSUPPORTED, None
+        message = build_stream_message(name, v.snapshot())
+        if message is None:
+            return MavResult.TEMPORARILY_REJECTED, None
+        return MavResult.ACCEPTED, message
+
+    # -- parameters -----------------------------------------------------------------------
+
+    def _param_value(self, name: str) -> Any:
+        from sim.autopilot.params import encode_param_value
+
+        store = self._vehicle.params
+        spec = store.spec(name)
+        return mavlink.MAVLink_param_value_message(
+            name.encode("ascii"),
+            encode_param_value(store.get(name), spec.is_int),
+            spec.mav_type,
+            len(store),
+            store.index(name),
+        )
+
+    def _param_read(self, msg: Any, link: MavlinkUdpLink) -> None:
+        if not _for_us(msg):
+            return
+        store = self._vehicle.params
+        try:
+            name = (
+                store.name_at(int(msg.param_index))
+                if msg.param_index >= 0
+                else _param_name(msg.param_id)
+            )
+            link.send(self._param_value(name))
+        except ParamError as exc:
+            _LOG.info("PARAM_REQUEST_READ: %s", exc)
+
+    def _param_list(self, msg: Any, link: MavlinkUdpLink) -> None:
+        if not _for_us(msg):
+            return
+        for name in self._vehicle.params.names:
+            link.send(self._param_value(name))
+
+    def _param_set(self, msg: Any, link: MavlinkUdpLink) -> None:
+        from sim.autopilot.params import decode_param_value
+
+        if not _for_us(msg):
+            return
+        store = self._vehicle.params
+        name = _param_name(msg.param_id)
+        try:
+            spec = store.spec(name)
+            store.set(name, decode_param_value(float(msg.param_value), int(msg.param_type)))
+        except ParamError as exc:
+            _LOG.info("PARAM_SET: %s", exc)
+            return
+        _LOG.debug("PARAM_SET %s (%s)", name, "int" if spec.is_int else "float")
+        link.send(self._param_value(name))

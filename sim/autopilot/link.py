@@ -1,0 +1,104 @@
+"""One MAVLink-over-UDP link that behaves like a PX4 SITL link.
+
+It sends from its own socket to a default remote (``127.0.0.1:14540`` for the API link)
+and, like PX4, switches its remote to whoever last sent it a datagram.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import logging
+import socket
+import threading
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+__all__ = ["MavlinkUdpLink"]
+
+_LOG = logging.getLogger(__name__)
+
+
+def _bind_host(remote_host: str) -> str:
+    try:
+        return "127.0.0.1" if ipaddress.ip_address(remote_host).is_loopback else "0.0.0.0"
+    except ValueError:
+        return "0.0.0.0"
+
+
+class MavlinkUdpLink:
+    """A UDP socket with a MAVLink encoder (system 1, component 1) and a parser."""
+
+    def __init__(self, name: str, remote_host: str, remote_port: int) -> None:
+        self.name = name
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.bind((_bind_host(remote_host), 0))
+        self._sock.setblocking(False)
+        self._remote: tuple[str, int] = (remote_host, remote_port)
+        self._default_remote = self._remote
+        self._send_lock = threading.Lock()
+        self._encoder = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        self._parser = mavlink.MAVLink(None)
+        self._parser.robust_parsing = True
+        self.sent_count = 0
+        self.send_errors = 0
+        self.received_count = 0
+        self.bad_datagrams = 0
+
+    @property
+    def local_port(self) -> int:
+        """The UDP port this link sends from (and receives on)."""
+        return int(self._sock.getsockname()[1])
+
+    @property
+    def remote(self) -> tuple[str, int]:
+        """Where the link currently sends."""
+        return self._remote
+
+    @property
+    def default_remote(self) -> tuple[str, int]:
+        """Where the link sends until someone talks to it."""
+        return self._default_remote
+
+    def fileno(self) -> int:
+        """The socket's file descriptor (for ``select``)."""
+        return self._sock.fileno()
+
+    def send(self, message: Any) -> None:
+        """Encode and send one message to the current remote; socket errors are counted."""
+        with self._send_lock:
+            buf = message.pack(self._encoder)
+            try:
+                self._sock.sendto(buf, self._remote)
+                self.sent_count += 1
+            except OSError:
+                # Nobody listening yet (ICMP port unreachable) or the network is down.
+                self.send_errors += 1
+
+    def receive(self) -> list[Any]:
+        """Read every pending datagram and return the decoded messages."""
+        messages: list[Any] = []
+        while True:
+            try:
+                data, addr = self._sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return messages
+            except OSError:
+                # ECONNREFUSED from an earlier send to a closed port: nothing to read.
+                return messages
+            self._remote = (addr[0], int(addr[1]))
+            try:
+                decoded = self._parser.parse_buffer(data) or []
+            except mavlink.MAVError:
+                self.bad_datagrams += 1
+                continue
+            for msg in decoded:
+                if msg.get_type() == "BAD_DATA":
+                    self.bad_datagrams += 1
+                    continue
+                self.received_count += 1
+                messages.append(msg)
+
+    def close(self) -> None:
+        """Close the socket."""
+        self._sock.close()

@@ -1,0 +1,273 @@
+"""MAVLink telemetry messages built from a snapshot of the sim vehicle."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from sim.autopilot.battery import BatteryState
+from sim.autopilot.modes import LandedState, Px4Mode, base_mode
+from sim.dynamics import MulticopterState
+
+__all__ = [
+    "AUTOPILOT_CAPABILITIES",
+    "FLIGHT_SW_VERSION",
+    "MESSAGE_IDS",
+    "Snapshot",
+    "build_message",
+    "ned_to_global",
+]
+
+EARTH_RADIUS_M = 6378137.0
+FLIGHT_SW_VERSION = 0x010F04FF  # reads as PX4 1.15.4 (release)
+SENSORS_PRESENT = 0x1000002F  # gyro, accel, mag, baro, GPS, pre-arm check
+_SENSORS_NO_FIX = 0x0000000F
+
+AUTOPILOT_CAPABILITIES = (
+    mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+)
+
+MESSAGE_IDS: dict[str, int] = {
+    "HEARTBEAT": mavlink.MAVLINK_MSG_ID_HEARTBEAT,
+    "SYS_STATUS": mavlink.MAVLINK_MSG_ID_SYS_STATUS,
+    "HOME_POSITION": mavlink.MAVLINK_MSG_ID_HOME_POSITION,
+    "EXTENDED_SYS_STATE": mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+    "LOCAL_POSITION_NED": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    "ATTITUDE": mavlink.MAVLINK_MSG_ID_ATTITUDE,
+    "GLOBAL_POSITION_INT": mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    "GPS_RAW_INT": mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+    "BATTERY_STATUS": mavlink.MAVLINK_MSG_ID_BATTERY_STATUS,
+    "ALTITUDE": mavlink.MAVLINK_MSG_ID_ALTITUDE,
+}
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """Everything the telemetry needs, taken under the vehicle lock."""
+
+    state: MulticopterState
+    reported_mode: Px4Mode
+    armed: bool
+    landed_state: LandedState
+    health_ok: bool
+    home_ned_m: tuple[float, float, float]
+    battery: BatteryState
+    battery_cells: int
+    origin_lat_deg: float
+    origin_lon_deg: float
+    origin_alt_amsl_m: float
+
+
+def ned_to_global(
+    north_m: float, east_m: float, down_m: float, lat0_deg: float, lon0_deg: float, alt0_m: float
+) -> tuple[float, float, float]:
+    """Local NED to latitude, longitude (degrees) and altitude AMSL (m), flat-earth."""
+    lat = lat0_deg + math.degrees(north_m / EARTH_RADIUS_M)
+    lon = lon0_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(lat0_deg))))
+    return lat, lon, alt0_m - down_m
+
+
+def _boot_ms(snap: Snapshot) -> int:
+    return int(snap.state.t_s * 1000.0) & 0xFFFFFFFF
+
+
+def _global(snap: Snapshot, n: float, e: float, d: float) -> tuple[int, int, int]:
+    lat, lon, alt = ned_to_global(
+        n, e, d, snap.origin_lat_deg, snap.origin_lon_deg, snap.origin_alt_amsl_m
+    )
+    return round(lat * 1e7), round(lon * 1e7), round(alt * 1000.0)
+
+
+def _heading_cdeg(yaw_rad: float) -> int:
+    return round(math.degrees(yaw_rad) % 360.0 * 100.0) % 36000
+
+
+def _heartbeat(snap: Snapshot) -> object:
+    if not snap.health_ok:
+        status = mavlink.MAV_STATE_BOOT
+    elif snap.armed:
+        status = mavlink.MAV_STATE_ACTIVE
+    else:
+        status = mavlink.MAV_STATE_STANDBY
+    return mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR,
+        mavlink.MAV_AUTOPILOT_PX4,
+        base_mode(snap.armed),
+        snap.reported_mode.custom_mode,
+        status,
+        3,
+    )
+
+
+def _sys_status(snap: Snapshot) -> object:
+    health = SENSORS_PRESENT if snap.health_ok else _SENSORS_NO_FIX
+    b = snap.battery
+    return mavlink.MAVLink_sys_status_message(
+        SENSORS_PRESENT,
+        SENSORS_PRESENT,
+        health,
+        200,
+        int(b.voltage_v * 1000.0),
+        int(b.current_a * 100.0),
+        round(b.remaining_frac * 100.0),
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
+
+
+def _home_position(snap: Snapshot) -> object | None:
+    if not snap.health_ok:
+        return None
+    n, e, d = snap.home_ned_m
+    lat, lon, alt = _global(snap, n, e, d)
+    return mavlink.MAVLink_home_position_message(
+        lat, lon, alt, n, e, d, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(snap.state.t_s * 1e6)
+    )
+
+
+def _extended_sys_state(snap: Snapshot) -> object:
+    return mavlink.MAVLink_extended_sys_state_message(0, int(snap.landed_state))
+
+
+def _local_position(snap: Snapshot) -> object:
+    s = snap.state
+    return mavlink.MAVLink_local_position_ned_message(
+        _boot_ms(snap),
+        s.north_m,
+        s.east_m,
+        s.down_m,
+        s.vel_north_m_s,
+        s.vel_east_m_s,
+        s.vel_down_m_s,
+    )
+
+
+def _attitude(snap: Snapshot) -> object:
+    s = snap.state
+    return mavlink.MAVLink_attitude_message(
+        _boot_ms(snap),
+        s.roll_rad,
+        s.pitch_rad,
+        s.yaw_rad,
+        s.roll_rate_rad_s,
+        s.pitch_rate_rad_s,
+        s.yaw_rate_rad_s,
+    )
+
+
+def _global_position(snap: Snapshot) -> object | None:
+    if not snap.health_ok:
+        return None
+    s = snap.state
+    lat, lon, alt = _global(snap, s.north_m, s.east_m, s.down_m)
+    rel = round((snap.home_ned_m[2] - s.down_m) * 1000.0)
+    return mavlink.MAVLink_global_position_int_message(
+        _boot_ms(snap),
+        lat,
+        lon,
+        alt,
+        rel,
+        round(s.vel_north_m_s * 100.0),
+        round(s.vel_east_m_s * 100.0),
+        round(s.vel_down_m_s * 100.0),
+        _heading_cdeg(s.yaw_rad),
+    )
+
+
+def _gps_raw(snap: Snapshot) -> object:
+    s = snap.state
+    lat, lon, alt = _global(snap, s.north_m, s.east_m, s.down_m)
+    speed = math.hypot(s.vel_north_m_s, s.vel_east_m_s)
+    cog = math.atan2(s.vel_east_m_s, s.vel_north_m_s) if speed > 0.1 else 0.0
+    fix = mavlink.GPS_FIX_TYPE_3D_FIX if snap.health_ok else mavlink.GPS_FIX_TYPE_NO_FIX
+    return mavlink.MAVLink_gps_raw_int_message(
+        int(s.t_s * 1e6),
+        fix,
+        lat,
+        lon,
+        alt,
+        70,
+        100,
+        round(speed * 100.0),
+        _heading_cdeg(cog) if speed > 0.1 else 65535,
+        12 if snap.health_ok else 3,
+        alt,
+        500,
+        800,
+        200,
+        0,
+        0,
+    )
+
+
+def _battery_status(snap: Snapshot) -> object:
+    b = snap.battery
+    cells = [int(b.cell_voltage_v * 1000.0)] * snap.battery_cells
+    voltages = (cells + [65535] * 10)[:10]
+    return mavlink.MAVLink_battery_status_message(
+        0,
+        mavlink.MAV_BATTERY_FUNCTION_ALL,
+        mavlink.MAV_BATTERY_TYPE_LIPO,
+        32767,
+        voltages,
+        int(b.current_a * 100.0),
+        int(b.consumed_mah),
+        -1,
+        round(b.remaining_frac * 100.0),
+    )
+
+
+def _altitude(snap: Snapshot) -> object:
+    s = snap.state
+    amsl = snap.origin_alt_amsl_m - s.down_m
+    rel = snap.home_ned_m[2] - s.down_m
+    return mavlink.MAVLink_altitude_message(
+        int(s.t_s * 1e6), amsl, amsl, -s.down_m, rel, math.nan, -s.down_m
+    )
+
+
+_BUILDERS = {
+    "HEARTBEAT": _heartbeat,
+    "SYS_STATUS": _sys_status,
+    "HOME_POSITION": _home_position,
+    "EXTENDED_SYS_STATE": _extended_sys_state,
+    "LOCAL_POSITION_NED": _local_position,
+    "ATTITUDE": _attitude,
+    "GLOBAL_POSITION_INT": _global_position,
+    "GPS_RAW_INT": _gps_raw,
+    "BATTERY_STATUS": _battery_status,
+    "ALTITUDE": _altitude,
+}
+
+
+def build_message(name: str, snap: Snapshot) -> object | None:
+    """The named stream's message for this snapshot, or None when it has nothing to say."""
+    return _BUILDERS[name](snap)
+
+
+def autopilot_version(uid: int) -> object:
+    """AUTOPILOT_VERSION as PX4 answers REQUEST_MESSAGE 148."""
+    return mavlink.MAVLink_autopilot_version_message(
+        AUTOPILOT_CAPABILITIES,
+        FLIGHT_SW_VERSION,
+        0,
+        0,
+        0,
+        [0] * 8,
+        [0] * 8,
+        [0] * 8,
+        0,
+        0,
+        uid,
+        [0] * 18,
+    )

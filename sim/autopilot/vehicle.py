@@ -1,0 +1,303 @@
+"""``SimVehicle``: the PX4-like autopilot and its multicopter, running in threads.
+
+Three threads: physics (fixed rate, absolute deadlines), telemetry streams (a
+:class:`PeriodicScheduler`) and receive (``select`` over the links). One lock guards the
+commander and the multicopter; every critical section is short.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import select
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+from follow.geometry import Pose
+from follow.types import FlightMode
+from sim.autopilot.commander import Commander
+from sim.autopilot.config import DEFAULT_STREAM_RATES_HZ, AutopilotConfig
+from sim.autopilot.handlers import MessageHandler
+from sim.autopilot.link import MavlinkUdpLink
+from sim.autopilot.modes import LandedState, Px4Mode
+from sim.autopilot.params import ParamStore
+from sim.autopilot.scheduler import PeriodicScheduler, RateStats
+from sim.autopilot.telemetry import Snapshot, build_message
+from sim.dynamics import DynamicsConfig, Multicopter, WindConfig
+
+__all__ = ["SetpointRecord", "SimVehicle", "SimVehicleError", "VehicleTruth"]
+
+_LOG = logging.getLogger(__name__)
+_MAX_CATCH_UP_STEPS = 10
+_SETPOINT_LOG_MAX = 200_000
+
+
+class SimVehicleError(RuntimeError):
+    """The sim vehicle could not start or was used wrongly."""
+
+
+class SetpointRecord(NamedTuple):
+    """One received SET_POSITION_TARGET_LOCAL_NED, as sent (frame's own axes)."""
+
+    t_monotonic_s: float
+    frame: int
+    vx: float
+    vy: float
+    vz: float
+    yaw_rate_rad_s: float
+
+
+@dataclass(frozen=True)
+class VehicleTruth:
+    """The true state of the sim vehicle (what no real telemetry would tell exactly)."""
+
+    t_s: float  # simulated time since start
+    t_monotonic_s: float
+    pose: Pose
+    velocity_ned_m_s: tuple[float, float, float]
+    mode: FlightMode
+    px4_mode: Px4Mode
+    reported_mode: Px4Mode  # what the heartbeat shows now (lags ``px4_mode``)
+    armed: bool
+    in_air: bool
+    landed_state: LandedState
+    home_ned_m: tuple[float, float, float]
+    battery_remaining_frac: float
+    mode_changes: tuple[tuple[float, Px4Mode], ...]  # (monotonic time, mode)
+
+
+class SimVehicle:
+    """A PX4-SITL-like vehicle in-process. Use as a context manager.
+
+    Like PX4 SITL it sends from its own UDP socket to ``host:api_port`` (MAVSDK listens
+    with ``udpin://127.0.0.1:<api_port>``) and answers whoever talks to it; with
+    ``gcs_port`` a second, ground-station link does the same on that port.
+    """
+
+    def __init__(
+        self,
+        api_port: int = 14540,
+        gcs_port: int | None = None,
+        host: str = "127.0.0.1",
+        dynamics: DynamicsConfig | None = None,
+        wind: WindConfig | None = None,
+        params: Mapping[str, float] | None = None,
+        seed: int = 0,
+        start_north_m: float = 0.0,
+        start_east_m: float = 0.0,
+        start_yaw_deg: float = 0.0,
+        config: AutopilotConfig | None = None,
+    ) -> None:
+        self.config = config or AutopilotConfig()
+        self.params = ParamStore(params)
+        self.uid = 0x5157_0000 + (seed & 0xFFFF)
+        self._multicopter = Multicopter(
+            dynamics,
+            wind,
+            seed=seed,
+            start_north_m=start_north_m,
+            start_east_m=start_east_m,
+            start_yaw_rad=math.radians(start_yaw_deg),
+        )
+        self.commander = Commander(self._multicopter, self.params, self.config)
+        self.lock = threading.RLock()
+        self._host = host
+        self._ports = {"api": api_port} | ({"gcs": gcs_port} if gcs_port else {})
+        self.links: dict[str, MavlinkUdpLink] = {}
+        self.handler = MessageHandler(self)
+        self.scheduler = PeriodicScheduler()
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._setpoints: list[SetpointRecord] = []
+        self._setpoint_lock = threading.Lock()
+        self._t0_monotonic = 0.0
+        self.physics_overruns = 0
+        for name in DEFAULT_STREAM_RATES_HZ:
+            self.scheduler.add(name, self.config.stream_rate_hz(name), self._stream_sender(name))
+
+    # -- lifecycle ------------------------------------------------------------------------
+
+    def __enter__(self) -> SimVehicle:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def start(self) -> None:
+        """Open the links and start the threads."""
+        if self._threads:
+            raise SimVehicleError("SimVehicle already started")
+        try:
+            for name, port in self._ports.items():
+                self.links[name] = MavlinkUdpLink(name, self._host, port)
+        except OSError as exc:
+            self._close_links()
+            raise SimVehicleError(f"cannot open MAVLink UDP socket: {exc}") from exc
+        self._t0_monotonic = time.monotonic()
+        self._stop.clear()
+        for target, name in (
+            (self._physics_loop, "sim-physics"),
+            (self._receive_loop, "sim-mavlink-rx"),
+            (lambda: self.scheduler.run(self._stop), "sim-mavlink-tx"),
+        ):
+            thread = threading.Thread(target=target, name=name, daemon=True)
+            thread.start()
+            self._threads.append(thread)
+        _LOG.info("sim vehicle sending to %s", ", ".join(self.describe_links()))
+
+    def stop(self) -> None:
+        """Stop the threads and close the links (idempotent)."""
+        self._stop.set()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+        self._threads = []
+        self._close_links()
+
+    def _close_links(self) -> None:
+        for link in self.links.values():
+            link.close()
+        self.links = {}
+
+    def describe_links(self) -> list[str]:
+        """One line per link: its name, local port and where it sends."""
+        return [
+            f"{name} {link.default_remote[0]}:{link.default_remote[1]} "
+            f"(from local port {link.local_port})"
+            for name, link in self.links.items()
+        ]
+
+    # -- truth for tests ------------------------------------------------------------------
+
+    def truth(self) -> VehicleTruth:
+        """The true state now."""
+        with self.lock:
+            c = self.commander
+            s = self._multicopter.state()
+            now = time.monotonic()
+            mode_changes = tuple(
+                (now - (s.t_s - t) / self.config.speed_factor, m) for t, m in c.mode_log
+            )
+            return VehicleTruth(
+                t_s=s.t_s,
+                t_monotonic_s=now,
+                pose=s.pose,
+                velocity_ned_m_s=(s.vel_north_m_s, s.vel_east_m_s, s.vel_down_m_s),
+                mode=c.mode.flight_mode,
+                px4_mode=c.mode,
+                reported_mode=c.reported_mode(),
+                armed=c.armed,
+                in_air=c.in_air,
+                landed_state=c.landed_state,
+                home_ned_m=c.home_ned_m,
+                battery_remaining_frac=c.battery_state().remaining_frac,
+                mode_changes=mode_changes,
+            )
+
+    def setpoint_log(self) -> list[SetpointRecord]:
+        """Every SET_POSITION_TARGET_LOCAL_NED received, oldest first."""
+        with self._setpoint_lock:
+            return list(self._setpoints)
+
+    def last_setpoint(self) -> SetpointRecord | None:
+        """The newest received setpoint, or None."""
+        with self._setpoint_lock:
+            return self._setpoints[-1] if self._setpoints else None
+
+    def stream_stats(self) -> list[RateStats]:
+        """Achieved send rates of the telemetry streams."""
+        return self.scheduler.stats()
+
+    def wait_for(
+        self, predicate: Callable[[VehicleTruth], bool], timeout_s: float, poll_s: float = 0.01
+    ) -> VehicleTruth | None:
+        """Poll ``truth()`` until ``predicate`` holds; the matching truth or None on timeout."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            truth = self.truth()
+            if predicate(truth):
+                return truth
+            if time.monotonic() >= deadline:
+                return None
+            time.sleep(poll_s)
+
+    # -- internals used by the handler ----------------------------------------------------
+
+    def record_setpoint(self, msg: Any) -> None:
+        """Log one received setpoint message."""
+        record = SetpointRecord(
+            time.monotonic(),
+            int(msg.coordinate_frame),
+            float(msg.vx),
+            float(msg.vy),
+            float(msg.vz),
+            float(msg.yaw_rate),
+        )
+        with self._setpoint_lock:
+            self._setpoints.append(record)
+            if len(self._setpoints) > _SETPOINT_LOG_MAX:
+                del self._setpoints[: _SETPOINT_LOG_MAX // 2]
+
+    def snapshot(self) -> Snapshot:
+        """What the telemetry streams report, taken under the lock."""
+        with self.lock:
+            c = self.commander
+            return Snapshot(
+                state=self._multicopter.state(),
+                reported_mode=c.reported_mode(),
+                armed=c.armed,
+                landed_state=c.landed_state,
+                health_ok=c.health_ok,
+                home_ned_m=c.home_ned_m,
+                battery=c.battery_state(),
+                battery_cells=self.config.battery_cells,
+                origin_lat_deg=self.config.home_lat_deg,
+                origin_lon_deg=self.config.home_lon_deg,
+                origin_alt_amsl_m=self.config.home_alt_amsl_m,
+            )
+
+    def _stream_sender(self, name: str) -> Callable[[], None]:
+        def send() -> None:
+            message = build_message(name, self.snapshot())
+            if message is None:
+                return
+            for link in list(self.links.values()):
+                link.send(message)
+
+        return send
+
+    def _physics_loop(self) -> None:
+        period = 1.0 / self.config.physics_rate_hz
+        dt_sim = period * self.config.speed_factor
+        next_tick = time.monotonic()
+        while not self._stop.is_set():
+            now = time.monotonic()
+            steps = 0
+            while next_tick <= now and steps < _MAX_CATCH_UP_STEPS:
+                with self.lock:
+                    self.commander.step(dt_sim)
+                next_tick += period
+                steps += 1
+            if next_tick <= now:  # too far behind: drop the backlog rather than race
+                self.physics_overruns += 1
+                next_tick = now + period
+            self._stop.wait(max(0.0, next_tick - time.monotonic()))
+
+    def _receive_loop(self) -> None:
+        while not self._stop.is_set():
+            links = list(self.links.values())
+            if not links:
+                return
+            try:
+                ready, _, _ = select.select(links, [], [], 0.1)
+            except (OSError, ValueError):
+                return  # sockets closed during shutdown
+            for link in ready:
+                for msg in link.receive():
+                    try:
+                        self.handler.handle(msg, link)
+                    except Exception:  # a bad message must never kill the link
+                        _LOG.exception("error handling %s", msg.get_type())
