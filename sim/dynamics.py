@@ -429,7 +429,8 @@ class Multicopter:
             decay = math.exp(-dt_s / c.altitude_drift_tau_s)
             kick = c.altitude_drift_std_m_s * math.sqrt(1.0 - decay * decay)
             self._drift_m_s = self._drift_m_s * decay + kick * float(self._rng.standard_normal())
-            vd += self._drift_m_s
+            if not self.on_ground:  # the bias never lifts the vehicle off by itself
+                vd += self._drift_m_s
         return max(-climb, min(descent, vd))
 
     def _step_yaw(self, t: ControlTarget, dt_s: float) -> None:
