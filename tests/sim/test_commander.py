@@ -6,8 +6,16 @@ import math
 
 import pytest
 
-from sim.autopilot import AutopilotConfig, Commander, LandedState, MavResult, OffboardSetpoint
-from sim.autopilot import ParamError, ParamStore, Px4Mode
+from sim.autopilot import (
+    AutopilotConfig,
+    Commander,
+    LandedState,
+    MavResult,
+    OffboardSetpoint,
+    ParamError,
+    ParamStore,
+    Px4Mode,
+)
 from sim.autopilot.params import (
     MAV_PARAM_TYPE_INT32,
     decode_param_value,
@@ -25,7 +33,7 @@ def _commander(params: dict[str, float] | None = None, **config: object) -> Comm
 
 
 def _run(c: Commander, seconds: float, setpoint: OffboardSetpoint | None = None) -> None:
-    for i in range(int(round(seconds / DT_S))):
+    for i in range(round(seconds / DT_S)):
         if setpoint is not None and i % 5 == 0:  # 20 Hz, as MAVSDK resends
             c.on_setpoint(setpoint)
         c.step(DT_S)

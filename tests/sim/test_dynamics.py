@@ -33,7 +33,7 @@ def _airborne(
 
 def _run(m: Multicopter, seconds: float) -> list:
     states = []
-    for _ in range(int(round(seconds / DT_S))):
+    for _ in range(round(seconds / DT_S)):
         m.step(DT_S)
         states.append(m.state())
     return states
