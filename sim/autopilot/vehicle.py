@@ -118,6 +118,36 @@ class SimVehicle:
         for name in DEFAULT_STREAM_RATES_HZ:
             self.scheduler.add(name, self.config.stream_rate_hz(name), self._stream_sender(name))
 
+    @classmethod
+    def from_scenario(
+        cls,
+        scenario: Any,
+        params: Mapping[str, float] | None = None,
+        **kwargs: Any,
+    ) -> SimVehicle:
+        """A vehicle at a scenario's start pose, in its wind, seeded by its seed.
+
+        ``scenario`` is a ``sim.scenario.Scenario``; its ``vehicle.takeoff_alt_m`` becomes
+        MIS_TAKEOFF_ALT unless ``params`` sets it. Other keyword arguments go to the
+        constructor (ports, dynamics, config).
+        """
+        v, w = scenario.vehicle, scenario.wind
+        merged = {"MIS_TAKEOFF_ALT": float(v.takeoff_alt_m)} | dict(params or {})
+        kwargs.setdefault("seed", int(scenario.seed))
+        return cls(
+            params=merged,
+            wind=WindConfig(
+                mean_north_m_s=w.mean_north_m_s,
+                mean_east_m_s=w.mean_east_m_s,
+                gust_std_m_s=w.gust_std_m_s,
+                gust_tau_s=w.gust_tau_s,
+            ),
+            start_north_m=v.start_north_m,
+            start_east_m=v.start_east_m,
+            start_yaw_deg=v.start_yaw_deg,
+            **kwargs,
+        )
+
     # -- lifecycle ------------------------------------------------------------------------
 
     def __enter__(self) -> SimVehicle:

@@ -1,0 +1,135 @@
+"""``follow sim-vehicle``: the sim autopilot standalone, behaving like PX4 SITL.
+
+It sends MAVLink to ``127.0.0.1:14540`` (the API/offboard link; MAVSDK apps connect with
+``udpin://127.0.0.1:14540``) and to ``127.0.0.1:14550`` (ground station), answers
+whoever talks to it, and stops cleanly on SIGTERM or SIGINT.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+import time
+from typing import Any
+
+__all__ = ["register"]
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``sim-vehicle`` subcommand."""
+    p = subparsers.add_parser(
+        "sim-vehicle",
+        help="run the PX4-like sim autopilot (stands in for PX4 SITL)",
+        description=__doc__,
+    )
+    p.add_argument("--api-port", type=int, default=14540, help="API/offboard link port")
+    p.add_argument("--gcs-port", type=int, default=14550, help="ground-station link port (0: none)")
+    p.add_argument("--host", default="127.0.0.1", help="address the links send to")
+    p.add_argument("--scenario", help="scenario YAML: start pose, takeoff altitude, wind, seed")
+    p.add_argument(
+        "--speed-factor", type=float, default=1.0, help="simulated seconds per wall second"
+    )
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: scenario's, or 0)")
+    p.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a PX4 parameter at start (repeatable), e.g. COM_OBL_RC_ACT=5",
+    )
+    p.add_argument(
+        "--ideal",
+        action="store_true",
+        help="switch off the PX4 imperfections (under-tracking, drift)",
+    )
+    p.add_argument(
+        "--duration-s", type=float, default=None, help="stop by itself after this many seconds"
+    )
+    p.set_defaults(handler=_run)
+
+
+def _parse_params(items: list[str]) -> dict[str, float]:
+    params: dict[str, float] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise ValueError(f"--param {item!r}: expected NAME=VALUE")
+        try:
+            params[name.strip().upper()] = float(value)
+        except ValueError as exc:
+            raise ValueError(f"--param {item!r}: {value!r} is not a number") from exc
+    return params
+
+
+def _error(message: str) -> int:
+    print(f"follow sim-vehicle: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _run(args: argparse.Namespace) -> int:
+    from sim.autopilot import AutopilotConfig, ParamError, SimVehicle, SimVehicleError
+    from sim.autopilot.config import AutopilotConfigError
+    from sim.dynamics import DynamicsConfig
+
+    for name in ("api_port", "gcs_port"):
+        port = getattr(args, name)
+        if not 0 <= port <= 65535 or (name == "api_port" and port == 0):
+            return _error(f"--{name.replace('_', '-')} {port} is not a valid UDP port")
+    try:
+        params = _parse_params(args.param)
+        config = AutopilotConfig(speed_factor=args.speed_factor)
+        dynamics = DynamicsConfig.ideal() if args.ideal else DynamicsConfig()
+        common: dict[str, Any] = {
+            "api_port": args.api_port,
+            "gcs_port": args.gcs_port or None,
+            "host": args.host,
+            "dynamics": dynamics,
+            "config": config,
+        }
+        if args.seed is not None:
+            common["seed"] = args.seed
+        if args.scenario:
+            from sim.scenario import ScenarioError, load_scenario
+
+            try:
+                scenario = load_scenario(args.scenario)
+            except ScenarioError as exc:
+                return _error(str(exc))
+            vehicle = SimVehicle.from_scenario(scenario, params=params, **common)
+        else:
+            vehicle = SimVehicle(params=params, **common)
+    except (ValueError, ParamError, AutopilotConfigError) as exc:
+        return _error(str(exc))
+
+    stop = threading.Event()
+
+    def _on_signal(signum: int, _frame: Any) -> None:
+        stop.set()
+
+    previous = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        try:
+            vehicle.start()
+        except SimVehicleError as exc:
+            print(f"follow sim-vehicle: {exc}", file=sys.stderr)
+            return 1
+        for line in vehicle.describe_links():
+            print(f"sim-vehicle: sending MAVLink on link {line}", flush=True)
+        print(
+            f"sim-vehicle: connect MAVSDK with udpin://{args.host}:{args.api_port}; "
+            "Ctrl-C or SIGTERM stops",
+            flush=True,
+        )
+        deadline = None if args.duration_s is None else time.monotonic() + args.duration_s
+        while not stop.is_set():
+            if deadline is not None and time.monotonic() >= deadline:
+                break
+            stop.wait(0.2)
+    finally:
+        vehicle.stop()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    print("sim-vehicle: stopped", flush=True)
+    return 0
