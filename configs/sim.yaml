@@ -1,0 +1,54 @@
+# The embedded default of `follow run`: the sim vehicle and the sim camera in-process,
+# the real MAVSDK core talking MAVLink to the sim vehicle over loopback UDP, and the
+# ground-truth oracle tracker (until trained SiamAPN weights exist).
+# Relative paths resolve against this file's folder.
+version: 1
+vehicle_id: sim1
+
+source:
+  type: sim                    # render the scenario from the vehicle's telemetry pose
+
+tracker:
+  type: oracle                 # the sim's true box, with noise, latency and dropouts
+  noise_px_std: 1.0
+  latency_s: 0.03
+  dropout_prob: 0.0
+
+camera:
+  from_scenario: true          # intrinsics and mount from the scenario's camera
+
+controller:
+  follow_distance_m: 8.0
+  follow_height_m: 10.0
+
+safety:
+  max_horizontal_speed_m_s: 6.0
+  max_vertical_speed_m_s: 2.0
+  max_yaw_rate_deg_s: 60.0
+  min_height_m: 3.0
+  max_height_m: 40.0
+  geofence_radius_m: 300.0
+  max_target_distance_m: 40.0
+  lost_hold_s: 3.0
+  lost_action: none
+
+flight:
+  url: udpin://127.0.0.1:14540
+  allow_arm: true
+  allow_takeoff: true
+  takeoff_alt_m: 10.0
+  land_on_exit: true
+
+mqtt:
+  enabled: false               # --set mqtt.enabled=true to drive it from an operator
+  host: 127.0.0.1
+  port: 1883
+
+sim:
+  scenario: scenarios/walking_person.yaml
+  run_vehicle: true
+  api_port: 14540
+  select_target: true
+
+recorder:
+  enabled: false

@@ -1,0 +1,108 @@
+"""The controller section: follow geometry, PID gains and output limits per axis."""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from follow.config._base import Section
+
+__all__ = ["ControllerConfig", "LinearAxisConfig", "PidGainsConfig", "YawAxisConfig"]
+
+
+class PidGainsConfig(Section):
+    """PID gains shared by every axis (the units are the same: output per error)."""
+
+    kp_per_s: float = Field(default=0.5, ge=0.0, le=20.0, description="Proportional gain (1/s).")
+    ki_per_s2: float = Field(default=0.0, ge=0.0, le=10.0, description="Integral gain (1/s^2).")
+    kd: float = Field(
+        default=0.0, ge=0.0, le=10.0, description="Derivative gain on the measurement (-)."
+    )
+    d_filter_tau_s: float = Field(
+        default=0.1, ge=0.0, le=5.0, description="Low-pass time constant of the derivative (s)."
+    )
+    integral_limit_frac: float = Field(
+        default=0.3,
+        ge=0.0,
+        le=1.0,
+        description="Integral term bounded to this share of the output limit.",
+    )
+
+
+class LinearAxisConfig(PidGainsConfig):
+    """A translation axis: gains, deadband and limits in metres."""
+
+    deadband_m: float = Field(
+        default=0.2, ge=0.0, le=10.0, description="Errors inside this are zero (m)."
+    )
+    max_speed_m_s: float = Field(default=4.0, gt=0.0, le=20.0, description="Output limit (m/s).")
+    max_accel_m_s2: float = Field(default=2.0, gt=0.0, le=20.0, description="Slew limit (m/s^2).")
+
+
+class YawAxisConfig(PidGainsConfig):
+    """The yaw axis: gains, deadband and limits in degrees."""
+
+    deadband_deg: float = Field(
+        default=1.0, ge=0.0, le=30.0, description="Bearing errors inside this are zero (deg)."
+    )
+    max_rate_deg_s: float = Field(
+        default=45.0, gt=0.0, le=360.0, description="Output limit (deg/s)."
+    )
+    max_accel_deg_s2: float = Field(
+        default=90.0, gt=0.0, le=2000.0, description="Slew limit (deg/s^2)."
+    )
+
+
+class ControllerConfig(Section):
+    """PID visual servoing toward a follow distance and height behind the target."""
+
+    follow_distance_m: float = Field(
+        default=8.0,
+        ge=1.0,
+        le=100.0,
+        description="Horizontal distance to keep from the target (m).",
+    )
+    follow_height_m: float = Field(
+        default=10.0, ge=1.0, le=120.0, description="Height above home to hold (m)."
+    )
+    lateral_offset_deg: float | None = Field(
+        default=None,
+        ge=-180.0,
+        le=180.0,
+        description="Hold this angle around the moving target from straight behind it, "
+        "positive to the target's right (deg); null: no lateral station keeping.",
+    )
+    lateral_gain_per_s: float = Field(
+        default=0.3,
+        ge=0.0,
+        le=5.0,
+        description="Gain from arc-length error to lateral speed (1/s).",
+    )
+    lateral_min_target_speed_m_s: float = Field(
+        default=0.5,
+        ge=0.0,
+        le=10.0,
+        description="The lateral offset acts only above this target speed.",
+    )
+    feedforward_gain: float = Field(
+        default=1.0, ge=0.0, le=1.5, description="Share of the target's velocity fed forward (-)."
+    )
+    yaw: YawAxisConfig = Field(
+        default_factory=lambda: YawAxisConfig(kp_per_s=1.5, kd=0.05),
+        description="Yaw rate from the bearing error.",
+    )
+    forward: LinearAxisConfig = Field(
+        default_factory=lambda: LinearAxisConfig(kp_per_s=0.6, ki_per_s2=0.05, kd=0.1),
+        description="Forward speed from the range error.",
+    )
+    vertical: LinearAxisConfig = Field(
+        default_factory=lambda: LinearAxisConfig(
+            kp_per_s=0.8, max_speed_m_s=1.5, max_accel_m_s2=1.5
+        ),
+        description="Vertical speed from the height error.",
+    )
+    right_max_speed_m_s: float = Field(
+        default=4.0, gt=0.0, le=20.0, description="Lateral output limit (m/s)."
+    )
+    right_max_accel_m_s2: float = Field(
+        default=2.0, gt=0.0, le=20.0, description="Lateral slew limit (m/s^2)."
+    )

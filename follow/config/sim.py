@@ -1,0 +1,39 @@
+"""The sim section: which scenario, and whether to run the sim vehicle in-process."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import Field
+
+from follow.config._base import Section
+
+__all__ = ["SimConfig"]
+
+
+class SimConfig(Section):
+    """The synthetic world standing in for camera and autopilot."""
+
+    scenario: Path = Field(
+        default=Path("scenarios/walking_person.yaml"),
+        description="Scenario file (relative: against the config file's folder).",
+    )
+    run_vehicle: bool = Field(
+        default=False, description="Start the sim autopilot in-process (flight.url must reach it)."
+    )
+    api_port: int = Field(
+        default=14540,
+        ge=1024,
+        le=65535,
+        description="UDP port the sim vehicle sends its API link to.",
+    )
+    gcs_port: int | None = Field(
+        default=None,
+        ge=1024,
+        le=65535,
+        description="Optional ground-station link port; null: none.",
+    )
+    select_target: bool = Field(
+        default=True,
+        description="Select the scenario's target by itself (else wait for an operator).",
+    )

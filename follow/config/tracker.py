@@ -1,0 +1,82 @@
+"""Tracker backend sections: SiamAPN with trained weights, or the sim-only oracle."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import Field
+
+from follow.config._base import Section
+
+__all__ = ["OracleTrackerConfig", "SiamAPNTrackerConfig", "TrackerBackendConfig"]
+
+
+class SiamAPNTrackerConfig(Section):
+    """SiamAPN inference on the newest frame."""
+
+    type: Literal["siamapn"] = Field(default="siamapn", description="Backend kind: SiamAPN.")
+    weights: Path = Field(
+        description="Checkpoint file (ours or the official state_dict); relative: against "
+        "the config file's folder."
+    )
+    device: str = Field(
+        default="cpu", min_length=1, description="torch device, e.g. 'cpu', 'cuda:0'."
+    )
+    precision: Literal["fp32", "fp16", "bf16"] = Field(
+        default="fp32", description="Inference precision (fp16/bf16 only on a GPU)."
+    )
+    lost_score: float = Field(
+        default=0.3, ge=0.0, le=1.0, description="A best score below this marks the target lost."
+    )
+    penalty_k: float | None = Field(
+        default=None, ge=0.0, le=1.0, description="Scale-change penalty; null: the tracker default."
+    )
+    window_influence: float | None = Field(
+        default=None, ge=0.0, le=1.0, description="Cosine window weight; null: the tracker default."
+    )
+    size_lr: float | None = Field(
+        default=None,
+        ge=0.0,
+        le=1.0,
+        description="Box size smoothing rate; null: the tracker default.",
+    )
+
+
+class OracleTrackerConfig(Section):
+    """The sim's ground-truth box with noise, latency and dropouts (sim source only)."""
+
+    type: Literal["oracle"] = Field(
+        default="oracle", description="Backend kind: ground-truth oracle."
+    )
+    noise_px_std: float = Field(
+        default=1.0,
+        ge=0.0,
+        le=50.0,
+        description="Noise std-dev on box centre and size (px).",
+    )
+    latency_s: float = Field(
+        default=0.03,
+        ge=0.0,
+        le=2.0,
+        description="Delay (s) before a result is returned, as inference.",
+    )
+    dropout_prob: float = Field(
+        default=0.0, ge=0.0, le=1.0, description="Chance per frame that a dropout burst starts."
+    )
+    dropout_duration_s: float = Field(
+        default=0.3,
+        ge=0.0,
+        le=30.0,
+        description="Length (s) of each dropout burst (reported lost).",
+    )
+    min_visible_fraction: float = Field(
+        default=0.3, ge=0.0, le=1.0, description="Below this visible fraction the target is lost."
+    )
+    score: float = Field(default=0.9, ge=0.0, le=1.0, description="Score reported while visible.")
+    seed: int = Field(default=0, ge=0, description="Random seed of the noise and dropouts.")
+
+
+TrackerBackendConfig = Annotated[
+    SiamAPNTrackerConfig | OracleTrackerConfig, Field(discriminator="type")
+]
