@@ -158,3 +158,8 @@ class TargetEstimate:
     target_vel_north_m_s: float = 0.0
     target_vel_east_m_s: float = 0.0
     valid: bool = True
+    bearing_body_deg: float = math.nan  # horizontal bearing from the vehicle's heading, right +
+    target_north_m: float = math.nan  # estimated target ground position, NED from home
+    target_east_m: float = math.nan
+    vehicle_height_m: float = math.nan  # vehicle height above home when the box was seen
+    vehicle_yaw_deg: float = math.nan  # vehicle heading when the box was seen

@@ -61,11 +61,11 @@ class EstimatorConfig(Section):
         description="Target speed estimates are clamped to this (m/s).",
     )
     max_box_jump_frac: float = Field(
-        default=0.5,
+        default=1.0,
         gt=0.0,
-        le=10.0,
-        description="Reject a box whose centre moved more than this fraction of the image "
-        "diagonal per second beyond the expected motion (1/s).",
+        le=20.0,
+        description="Reject a box whose centre moved more than 0.1 image diagonal plus this "
+        "fraction of the diagonal per second since the last accepted box (1/s).",
     )
     max_box_scale_ratio: float = Field(
         default=1.6,

@@ -1,0 +1,173 @@
+"""PID visual servoing: a target estimate in, a body-frame velocity command out.
+
+- Yaw rate from the horizontal bearing of the target (keep it centred).
+- Forward speed from ``range - follow_distance_m`` plus the target's velocity fed forward
+  (projected into the body frame; the lateral part goes to the right axis).
+- Vertical speed from ``height - follow_height_m``.
+- Optional lateral station keeping: hold the drone at ``lateral_offset_deg`` around the
+  moving target from straight behind it (positive: on the target's right).
+
+Each axis: PID with deadband, anti-windup and a filtered derivative on the measurement
+(``follow.pid``), then an output limit and a slew (acceleration) limit. No estimate, or a
+bad one, gives the zero command at once and resets the loops; the next engage ramps up
+from zero. Pure and synchronous: ``step(estimate, dt_s)``. The safety filter
+(``follow.safety``) still bounds whatever comes out.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from follow.config.controller import ControllerConfig
+from follow.config.loader import with_value
+from follow.estimator import wrap_deg
+from follow.pid import Pid, PidTerms, SlewLimiter, clamp
+from follow.types import TargetEstimate, VelocityCommand
+
+__all__ = ["FollowController"]
+
+
+class FollowController:
+    """The visual-servoing controller; gains are settable at run time within bounds."""
+
+    def __init__(self, config: ControllerConfig | None = None) -> None:
+        self.config = config or ControllerConfig()
+        c = self.config
+        self._yaw = Pid(0, 0, 0, 1, 0)
+        self._forward = Pid(0, 0, 0, 1, 0)
+        self._vertical = Pid(0, 0, 0, 1, 0)
+        self._slew = {
+            "forward": SlewLimiter(c.forward.max_accel_m_s2),
+            "right": SlewLimiter(c.right_max_accel_m_s2),
+            "down": SlewLimiter(c.vertical.max_accel_m_s2),
+            "yaw": SlewLimiter(c.yaw.max_accel_deg_s2),
+        }
+        self._apply(c)
+        self.last_command = VelocityCommand.zero()
+
+    # -- runtime parameters -------------------------------------------------------------
+
+    def params(self) -> dict[str, Any]:
+        """Every settable parameter by dotted name (``yaw.kp_per_s``, ``follow_distance_m``)."""
+        out: dict[str, Any] = {}
+        for key, value in self.config.model_dump().items():
+            if isinstance(value, dict):
+                out.update({f"{key}.{k}": v for k, v in value.items()})
+            else:
+                out[key] = value
+        return out
+
+    def set_param(self, name: str, value: Any) -> ControllerConfig:
+        """Set one parameter by dotted name; validated against the config's bounds.
+
+        Raises ``follow.config.ConfigError`` (a ``ValueError``) naming the field and the
+        reason, and then changes nothing. Integrators and filters keep their state.
+        """
+        config = with_value(self.config, name, value, origin="set")
+        self._apply(config)
+        self.config = config
+        return config
+
+    def _apply(self, c: ControllerConfig) -> None:
+        for pid, axis, limit, deadband in (
+            (self._yaw, c.yaw, c.yaw.max_rate_deg_s, c.yaw.deadband_deg),
+            (self._forward, c.forward, c.forward.max_speed_m_s, c.forward.deadband_m),
+            (self._vertical, c.vertical, c.vertical.max_speed_m_s, c.vertical.deadband_m),
+        ):
+            pid.kp, pid.ki, pid.kd = axis.kp_per_s, axis.ki_per_s2, axis.kd
+            pid.output_limit = limit
+            pid.integral_limit = axis.integral_limit_frac * limit
+            pid.deadband = deadband
+            pid.d_filter_tau_s = axis.d_filter_tau_s
+        self._slew["forward"].max_rate = c.forward.max_accel_m_s2
+        self._slew["right"].max_rate = c.right_max_accel_m_s2
+        self._slew["down"].max_rate = c.vertical.max_accel_m_s2
+        self._slew["yaw"].max_rate = c.yaw.max_accel_deg_s2
+
+    # -- control ------------------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Zero every loop and the slew state (a stop, a new target, a disengage)."""
+        for pid in (self._yaw, self._forward, self._vertical):
+            pid.reset()
+        for limiter in self._slew.values():
+            limiter.reset(0.0)
+        self.last_command = VelocityCommand.zero()
+
+    @property
+    def terms(self) -> dict[str, PidTerms]:
+        """The PID terms of the last step per axis (for logs and tuning)."""
+        return {"yaw": self._yaw.last, "forward": self._forward.last, "down": self._vertical.last}
+
+    def step(self, estimate: TargetEstimate | None, dt_s: float) -> VelocityCommand:
+        """One control step over ``dt_s`` seconds; None or a bad estimate gives zero."""
+        if not math.isfinite(dt_s) or dt_s < 0.0 or not _usable(estimate):
+            self.reset()
+            return self.last_command
+        assert estimate is not None
+        if dt_s == 0.0:
+            return self.last_command
+        c = self.config
+        bearing = estimate.bearing_body_deg
+        if not math.isfinite(bearing):
+            bearing = estimate.bearing_deg
+        yaw_rate = self._yaw.step(bearing, 0.0, dt_s)
+        forward = self._forward.step(estimate.range_m, c.follow_distance_m, dt_s)
+        down = 0.0
+        if math.isfinite(estimate.vehicle_height_m):
+            down = self._vertical.step(estimate.vehicle_height_m, c.follow_height_m, dt_s)
+        right = 0.0
+        ff_forward, ff_right = _feedforward(estimate, c.feedforward_gain)
+        forward += ff_forward
+        right += ff_right + self._lateral(estimate, bearing)
+        command = VelocityCommand(
+            forward_m_s=self._slew["forward"].step(
+                clamp(forward, -c.forward.max_speed_m_s, c.forward.max_speed_m_s), dt_s
+            ),
+            right_m_s=self._slew["right"].step(
+                clamp(right, -c.right_max_speed_m_s, c.right_max_speed_m_s), dt_s
+            ),
+            down_m_s=self._slew["down"].step(
+                clamp(down, -c.vertical.max_speed_m_s, c.vertical.max_speed_m_s), dt_s
+            ),
+            yaw_rate_deg_s=self._slew["yaw"].step(
+                clamp(yaw_rate, -c.yaw.max_rate_deg_s, c.yaw.max_rate_deg_s), dt_s
+            ),
+        )
+        self.last_command = command
+        return command
+
+    def _lateral(self, estimate: TargetEstimate, bearing_body_deg: float) -> float:
+        """Right speed that moves the drone around the target toward the offset angle."""
+        c = self.config
+        if c.lateral_offset_deg is None or not math.isfinite(estimate.vehicle_yaw_deg):
+            return 0.0
+        vn, ve = estimate.target_vel_north_m_s, estimate.target_vel_east_m_s
+        if math.hypot(vn, ve) < max(c.lateral_min_target_speed_m_s, 1e-3):
+            return 0.0
+        course_deg = math.degrees(math.atan2(ve, vn))
+        from_target_deg = estimate.vehicle_yaw_deg + bearing_body_deg + 180.0
+        desired_deg = course_deg + 180.0 - c.lateral_offset_deg
+        error_rad = math.radians(wrap_deg(desired_deg - from_target_deg))
+        # Moving right turns the line of sight clockwise seen from the target: the angle
+        # from the target decreases, so a positive error needs a move to the left.
+        return -c.lateral_gain_per_s * estimate.range_m * error_rad
+
+
+def _feedforward(estimate: TargetEstimate, gain: float) -> tuple[float, float]:
+    """The target's NED velocity in the body frame (forward, right), scaled by ``gain``."""
+    yaw = estimate.vehicle_yaw_deg
+    vn, ve = estimate.target_vel_north_m_s, estimate.target_vel_east_m_s
+    if gain == 0.0 or not (math.isfinite(yaw) and math.isfinite(vn) and math.isfinite(ve)):
+        return 0.0, 0.0
+    cy, sy = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+    return gain * (vn * cy + ve * sy), gain * (-vn * sy + ve * cy)
+
+
+def _usable(estimate: TargetEstimate | None) -> bool:
+    if estimate is None or not estimate.valid:
+        return False
+    return math.isfinite(estimate.range_m) and (
+        math.isfinite(estimate.bearing_body_deg) or math.isfinite(estimate.bearing_deg)
+    )

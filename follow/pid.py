@@ -1,0 +1,126 @@
+"""A reusable PID with derivative on the measurement, and a slew (rate) limiter.
+
+Conventions: the error is ``measurement - setpoint`` and a positive output drives the
+measurement down (forward speed closes the range, yaw rate cancels the bearing). Both
+classes are pure state machines: the caller passes ``dt_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["Pid", "PidTerms", "SlewLimiter", "clamp"]
+
+
+def clamp(value: float, low: float, high: float) -> float:
+    """``value`` bounded to ``[low, high]``."""
+    return max(low, min(high, value))
+
+
+@dataclass(frozen=True)
+class PidTerms:
+    """The terms of the last step, for logs and tuning."""
+
+    p: float
+    i: float
+    d: float
+    output: float
+
+
+class Pid:
+    """PID with a continuous deadband, conditional integration and a filtered D term.
+
+    - Deadband: errors inside ``deadband`` count as zero and larger ones shrink by it, so
+      the output has no step at the band's edge.
+    - Anti-windup: the integral is bounded to ``integral_limit`` and stops growing while
+      the output is saturated in the direction the error pushes.
+    - Derivative on the measurement (no kick when the setpoint changes), low-passed with
+      time constant ``d_filter_tau_s``.
+    """
+
+    def __init__(
+        self,
+        kp: float,
+        ki: float,
+        kd: float,
+        output_limit: float,
+        integral_limit: float,
+        deadband: float = 0.0,
+        d_filter_tau_s: float = 0.0,
+    ) -> None:
+        self.kp, self.ki, self.kd = kp, ki, kd
+        self.output_limit = output_limit
+        self.integral_limit = integral_limit
+        self.deadband = deadband
+        self.d_filter_tau_s = d_filter_tau_s
+        self._integral = 0.0  # the I term's contribution, in output units
+        self._last_measurement: float | None = None
+        self._d_filtered = 0.0
+        self.last = PidTerms(0.0, 0.0, 0.0, 0.0)
+
+    def reset(self) -> None:
+        """Forget the integral and the derivative history."""
+        self._integral = 0.0
+        self._last_measurement = None
+        self._d_filtered = 0.0
+        self.last = PidTerms(0.0, 0.0, 0.0, 0.0)
+
+    @property
+    def integral(self) -> float:
+        """The integral term's present contribution to the output."""
+        return self._integral
+
+    def step(self, measurement: float, setpoint: float, dt_s: float) -> float:
+        """One update; returns the output bounded to ``±output_limit``.
+
+        A non-finite measurement or setpoint, or ``dt_s <= 0``, resets and returns 0.
+        """
+        if not (math.isfinite(measurement) and math.isfinite(setpoint) and dt_s > 0.0):
+            self.reset()
+            return 0.0
+        error = measurement - setpoint
+        if abs(error) <= self.deadband:
+            error = 0.0
+        else:
+            error -= math.copysign(self.deadband, error)
+        p = self.kp * error
+        d = 0.0
+        if self._last_measurement is not None:
+            rate = (measurement - self._last_measurement) / dt_s
+            alpha = dt_s / (self.d_filter_tau_s + dt_s)
+            self._d_filtered += alpha * (rate - self._d_filtered)
+            d = self.kd * self._d_filtered
+        self._last_measurement = measurement
+        unsaturated = p + self._integral + d
+        pushing_out = (unsaturated >= self.output_limit and error > 0.0) or (
+            unsaturated <= -self.output_limit and error < 0.0
+        )
+        if not pushing_out:
+            self._integral = clamp(
+                self._integral + self.ki * error * dt_s, -self.integral_limit, self.integral_limit
+            )
+        output = clamp(p + self._integral + d, -self.output_limit, self.output_limit)
+        self.last = PidTerms(p, self._integral, d, output)
+        return output
+
+
+class SlewLimiter:
+    """Bounds how fast a value may change: ``|Δ| <= max_rate * dt_s`` per step."""
+
+    def __init__(self, max_rate: float, initial: float = 0.0) -> None:
+        self.max_rate = max_rate
+        self.value = initial
+
+    def reset(self, value: float = 0.0) -> None:
+        """Jump to ``value`` (e.g. zero after a stop)."""
+        self.value = value
+
+    def step(self, target: float, dt_s: float) -> float:
+        """Move toward ``target`` by at most ``max_rate * dt_s``; returns the new value."""
+        if not math.isfinite(target):
+            target = 0.0
+        if dt_s > 0.0:
+            limit = self.max_rate * dt_s
+            self.value += clamp(target - self.value, -limit, limit)
+        return self.value

@@ -1,0 +1,263 @@
+"""The visual-servoing controller and its PID, on their own and in a kinematic loop."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+
+from follow.config import ConfigError, ControllerConfig, LinearAxisConfig, YawAxisConfig
+from follow.controller import FollowController
+from follow.estimator import wrap_deg
+from follow.pid import Pid, SlewLimiter
+from follow.types import TargetEstimate, VelocityCommand
+
+
+def _estimate(
+    range_m: float = 8.0,
+    bearing_deg: float = 0.0,
+    height_m: float = 10.0,
+    yaw_deg: float = 0.0,
+    vn: float = 0.0,
+    ve: float = 0.0,
+) -> TargetEstimate:
+    return TargetEstimate(
+        t_s=0.0,
+        box_xywh_px=(300.0, 200.0, 20.0, 50.0),
+        score=0.9,
+        bearing_deg=bearing_deg,
+        elevation_deg=10.0,
+        range_m=range_m,
+        range_source="ground",
+        error_x_norm=0.0,
+        error_y_norm=0.0,
+        target_vel_north_m_s=vn,
+        target_vel_east_m_s=ve,
+        bearing_body_deg=bearing_deg,
+        vehicle_height_m=height_m,
+        vehicle_yaw_deg=yaw_deg,
+    )
+
+
+class KinematicWorld:
+    """A point drone that flies its command exactly, and a target on a straight line."""
+
+    def __init__(self, target_vel: tuple[float, float] = (0.0, 0.0)) -> None:
+        self.n, self.e, self.h, self.yaw_deg = 0.0, 0.0, 6.0, 40.0
+        self.tn, self.te = 15.0, 5.0
+        self.tvn, self.tve = target_vel
+
+    def estimate(self) -> TargetEstimate:
+        dn, de = self.tn - self.n, self.te - self.e
+        bearing = wrap_deg(math.degrees(math.atan2(de, dn)) - self.yaw_deg)
+        return _estimate(math.hypot(dn, de), bearing, self.h, self.yaw_deg, self.tvn, self.tve)
+
+    def step(self, cmd: VelocityCommand, dt: float) -> None:
+        y = math.radians(self.yaw_deg)
+        self.n += (cmd.forward_m_s * math.cos(y) - cmd.right_m_s * math.sin(y)) * dt
+        self.e += (cmd.forward_m_s * math.sin(y) + cmd.right_m_s * math.cos(y)) * dt
+        self.h -= cmd.down_m_s * dt
+        self.yaw_deg = wrap_deg(self.yaw_deg + cmd.yaw_rate_deg_s * dt)
+        self.tn += self.tvn * dt
+        self.te += self.tve * dt
+
+
+def _fly(controller: FollowController, world: KinematicWorld, seconds: float) -> None:
+    dt = 0.05
+    for _ in range(int(seconds / dt)):
+        world.step(controller.step(world.estimate(), dt), dt)
+
+
+@pytest.mark.parametrize("target_vel", [(0.0, 0.0), (1.5, 0.0), (-1.0, 1.0)])
+def test_kinematic_loop_converges(target_vel: tuple[float, float]) -> None:
+    controller = FollowController(ControllerConfig())
+    world = KinematicWorld(target_vel)
+    _fly(controller, world, 40.0)
+    est = world.estimate()
+    assert est.range_m == pytest.approx(8.0, abs=0.5)
+    assert abs(est.bearing_body_deg) < 2.0
+    assert world.h == pytest.approx(10.0, abs=0.3)
+
+
+def test_lateral_offset_puts_the_drone_on_the_targets_right() -> None:
+    controller = FollowController(ControllerConfig(lateral_offset_deg=90.0))
+    world = KinematicWorld(target_vel=(1.5, 0.0))  # walking north: its right is east
+    _fly(controller, world, 60.0)
+    angle = math.degrees(math.atan2(world.e - world.te, world.n - world.tn))
+    assert angle == pytest.approx(90.0, abs=10.0)
+    assert world.estimate().range_m == pytest.approx(8.0, abs=1.0)
+
+
+def test_feedforward_matches_the_target_speed() -> None:
+    config = ControllerConfig(forward=LinearAxisConfig(max_accel_m_s2=20.0, deadband_m=0.0))
+    controller = FollowController(config)
+    cmd = VelocityCommand()
+    for _ in range(20):
+        cmd = controller.step(_estimate(range_m=8.0, yaw_deg=90.0, vn=0.0, ve=2.0), 0.05)
+    assert cmd.forward_m_s == pytest.approx(2.0, abs=1e-6)
+    assert cmd.right_m_s == pytest.approx(0.0, abs=1e-6)
+
+
+def test_windup_is_bounded_and_recovers_fast() -> None:
+    pid = Pid(kp=0.5, ki=1.0, kd=0.0, output_limit=2.0, integral_limit=0.6)
+    for _ in range(2000):
+        out = pid.step(100.0, 0.0, 0.05)  # saturated for 100 s
+    assert out == 2.0
+    assert abs(pid.integral) <= 0.6
+    steps = 0
+    while pid.step(-1.0, 0.0, 0.05) >= 0.0:
+        steps += 1
+    assert steps < 15  # without anti-windup this would take minutes
+
+
+def test_controller_integral_bounded_when_saturated() -> None:
+    controller = FollowController()
+    for _ in range(4000):
+        controller.step(_estimate(range_m=200.0), 0.05)
+    limit = controller.config.forward.integral_limit_frac * controller.config.forward.max_speed_m_s
+    assert abs(controller.terms["forward"].i) <= limit + 1e-9
+
+
+def test_no_derivative_kick_on_a_setpoint_change() -> None:
+    pid = Pid(kp=1.0, ki=0.0, kd=5.0, output_limit=100.0, integral_limit=0.0)
+    for _ in range(10):
+        pid.step(10.0, 8.0, 0.05)
+    before = pid.last
+    pid.step(10.0, 4.0, 0.05)  # setpoint jumps, measurement steady
+    assert pid.last.d == pytest.approx(before.d, abs=1e-12)
+    assert pid.last.output - before.output == pytest.approx(4.0)
+
+
+def test_controller_setpoint_change_has_no_kick() -> None:
+    axis = LinearAxisConfig(kp_per_s=0.2, kd=3.0, deadband_m=0.0, max_accel_m_s2=20.0)
+    controller = FollowController(ControllerConfig(forward=axis, feedforward_gain=0.0))
+    for _ in range(10):
+        first = controller.step(_estimate(range_m=10.0), 0.05)
+    controller.set_param("follow_distance_m", 6.0)
+    second = controller.step(_estimate(range_m=10.0), 0.05)
+    assert controller.terms["forward"].d == pytest.approx(0.0, abs=1e-12)
+    assert second.forward_m_s - first.forward_m_s == pytest.approx(0.2 * 2.0)
+
+
+def test_derivative_is_filtered() -> None:
+    raw = Pid(kp=0.0, ki=0.0, kd=1.0, output_limit=1e6, integral_limit=0.0, d_filter_tau_s=0.0)
+    smooth = Pid(kp=0.0, ki=0.0, kd=1.0, output_limit=1e6, integral_limit=0.0, d_filter_tau_s=0.5)
+    for pid in (raw, smooth):
+        pid.step(0.0, 0.0, 0.05)
+        pid.step(1.0, 0.0, 0.05)  # one-sample step in the measurement
+    assert raw.last.d == pytest.approx(20.0)
+    assert 0.0 < smooth.last.d < 3.0
+
+
+def test_deadband_is_continuous() -> None:
+    pid = Pid(kp=1.0, ki=0.0, kd=0.0, output_limit=10.0, integral_limit=0.0, deadband=0.5)
+    assert pid.step(0.4, 0.0, 0.05) == 0.0
+    assert pid.step(0.6, 0.0, 0.05) == pytest.approx(0.1)
+    assert pid.step(-2.0, 0.0, 0.05) == pytest.approx(-1.5)
+
+
+def test_slew_and_output_limits_hold_for_random_estimates() -> None:
+    c = ControllerConfig()
+    controller = FollowController(c)
+    rng = random.Random(7)
+    prev = VelocityCommand()
+    for _ in range(3000):
+        dt = rng.uniform(0.01, 0.2)
+        est = _estimate(
+            rng.uniform(0, 200),
+            rng.uniform(-180, 180),
+            rng.uniform(0, 100),
+            rng.uniform(-180, 180),
+            rng.uniform(-20, 20),
+            rng.uniform(-20, 20),
+        )
+        cmd = controller.step(est if rng.random() > 0.05 else None, dt)
+        if cmd.is_zero:
+            prev = cmd
+            continue
+        assert abs(cmd.forward_m_s - prev.forward_m_s) <= c.forward.max_accel_m_s2 * dt + 1e-9
+        assert abs(cmd.right_m_s - prev.right_m_s) <= c.right_max_accel_m_s2 * dt + 1e-9
+        assert abs(cmd.down_m_s - prev.down_m_s) <= c.vertical.max_accel_m_s2 * dt + 1e-9
+        assert abs(cmd.yaw_rate_deg_s - prev.yaw_rate_deg_s) <= c.yaw.max_accel_deg_s2 * dt + 1e-9
+        assert abs(cmd.forward_m_s) <= c.forward.max_speed_m_s
+        assert abs(cmd.right_m_s) <= c.right_max_speed_m_s
+        assert abs(cmd.down_m_s) <= c.vertical.max_speed_m_s
+        assert abs(cmd.yaw_rate_deg_s) <= c.yaw.max_rate_deg_s
+        prev = cmd
+
+
+@pytest.mark.parametrize(
+    "estimate",
+    [
+        None,
+        _estimate(range_m=math.nan),
+        _estimate(range_m=math.inf),
+        TargetEstimate(**{**_estimate().__dict__, "valid": False}),
+    ],
+)
+def test_no_or_bad_estimate_gives_zero_at_once(estimate: TargetEstimate | None) -> None:
+    controller = FollowController()
+    for _ in range(40):
+        controller.step(_estimate(range_m=20.0, bearing_deg=20.0), 0.05)
+    assert not controller.last_command.is_zero
+    assert controller.step(estimate, 0.05).is_zero
+    assert controller.terms["forward"].i == 0.0
+
+
+def test_nan_bearing_and_height_do_not_leak() -> None:
+    controller = FollowController()
+    est = TargetEstimate(
+        **{
+            **_estimate(range_m=12.0).__dict__,
+            "bearing_body_deg": math.nan,
+            "bearing_deg": 5.0,
+            "vehicle_height_m": math.nan,
+            "target_vel_north_m_s": math.nan,
+        }
+    )
+    for _ in range(20):
+        cmd = controller.step(est, 0.05)
+    assert cmd.is_finite and cmd.yaw_rate_deg_s > 0.0 and cmd.down_m_s == 0.0
+
+
+def test_bad_dt() -> None:
+    controller = FollowController()
+    first = controller.step(_estimate(range_m=20.0), 0.05)
+    assert controller.step(_estimate(range_m=20.0), 0.0) == first
+    assert controller.step(_estimate(range_m=20.0), math.nan).is_zero
+
+
+def test_set_param_validates_and_changes_nothing_on_error() -> None:
+    controller = FollowController()
+    controller.set_param("yaw.kp_per_s", 2.0)
+    assert controller.config.yaw.kp_per_s == 2.0
+    assert controller.params()["yaw.kp_per_s"] == 2.0
+    before = controller.config
+    for name, value in [
+        ("yaw.kp_per_s", 1e3),
+        ("follow_distance_m", "far"),
+        ("nope", 1.0),
+        ("forward.max_speed_m_s", -1.0),
+    ]:
+        with pytest.raises(ConfigError) as info:
+            controller.set_param(name, value)
+        assert name in str(info.value)
+        assert controller.config is before
+
+
+def test_set_param_takes_effect() -> None:
+    controller = FollowController(ControllerConfig(yaw=YawAxisConfig(deadband_deg=0.0)))
+    controller.step(_estimate(bearing_deg=10.0), 0.05)
+    controller.reset()
+    controller.set_param("yaw.max_rate_deg_s", 5.0)
+    for _ in range(50):
+        cmd = controller.step(_estimate(bearing_deg=60.0), 0.05)
+    assert cmd.yaw_rate_deg_s == pytest.approx(5.0)
+
+
+def test_slew_limiter() -> None:
+    limiter = SlewLimiter(max_rate=2.0)
+    assert limiter.step(10.0, 0.1) == pytest.approx(0.2)
+    assert limiter.step(math.nan, 0.1) == pytest.approx(0.0)
+    assert limiter.step(5.0, 0.0) == pytest.approx(0.0)
