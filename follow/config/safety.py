@@ -99,6 +99,18 @@ class SafetyConfig(Section):
         description="The dead-man watchdog stops the vehicle when the control loop misses "
         "its deadline by more than this (s).",
     )
+    estimate_timeout_s: float = Field(
+        default=0.6,
+        gt=0.0,
+        le=10.0,
+        description="No valid target estimate for this long while following: LOST (s).",
+    )
+    offboard_confirm_s: float = Field(
+        default=3.0,
+        gt=0.0,
+        le=30.0,
+        description="The vehicle must report OFFBOARD within this after engage, else HOLD (s).",
+    )
     min_battery_pct: float = Field(
         default=20.0,
         ge=0.0,

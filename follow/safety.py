@@ -1,0 +1,388 @@
+"""The safety supervisor: THE owner of the follow state machine and of the envelope.
+
+Pure and synchronous; every method takes the time (``now_s``, one monotonic clock) and
+returns what the app must do (``follow.actions``). States (docs/control.md):
+
+- IDLE: no target. ``select`` -> TRACKING.
+- TRACKING: the tracker runs; no motion commands. ``engage`` -> FOLLOWING when the target
+  is confirmed, the vehicle healthy, its mode allowed and the envelope satisfied.
+- FOLLOWING: offboard, commands flow through ``filter``.
+- LOST: the target (or the camera) is gone: zero velocity at once, offboard kept so the
+  vehicle hovers; regained after ``confirm_frames`` confident frames; HOLD after
+  ``lost_hold_s`` (camera: ``camera_stall_hold_s``).
+- HOLD: we stopped commanding (offboard left, autopilot Hold) or the pilot took over;
+  only an operator's ``engage`` leaves it (``select``/``cancel`` change the target).
+
+Never fight the pilot: if the vehicle leaves OFFBOARD while we stream setpoints and we did
+not ask, we stop streaming and command no mode.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+from follow.actions import (
+    Action,
+    Decision,
+    Hold,
+    Land,
+    ReturnToLaunch,
+    SendZero,
+    StartOffboard,
+    StopOffboard,
+    StopSetpoints,
+    Transition,
+)
+from follow.config.safety import SafetyConfig
+from follow.envelope import clip_to_envelope, telemetry_is_finite
+from follow.estimator import TrackResultLike
+from follow.types import FlightMode, FollowState, TargetEstimate, Telemetry, VelocityCommand
+
+__all__ = ["PILOT_MODES", "SafetySupervisor"]
+
+log = logging.getLogger(__name__)
+
+PILOT_MODES = frozenset(
+    {
+        FlightMode.MANUAL,
+        FlightMode.ALTCTL,
+        FlightMode.POSCTL,
+        FlightMode.ACRO,
+        FlightMode.STABILIZED,
+        FlightMode.RATTITUDE,
+    }
+)
+_ENGAGED = (FollowState.FOLLOWING, FollowState.LOST)
+
+
+class SafetySupervisor:
+    """State machine, envelope filter and dead-man interface (see the module docstring)."""
+
+    def __init__(self, config: SafetyConfig | None = None, max_log: int = 1000) -> None:
+        self.config = config or SafetyConfig()
+        self.state = FollowState.IDLE
+        self._log: list[Transition] = []
+        self._max_log = max_log
+        self._unread = 0
+        self._confident = 0
+        self._telemetry: Telemetry | None = None
+        self._telemetry_s = -math.inf
+        self._frame_s = -math.inf
+        self._estimate: TargetEstimate | None = None
+        self._estimate_s = -math.inf
+        self._lost_s = math.nan  # when the current loss began
+        self._abort_pending = False
+        self._offboard_active = False  # we stream setpoints and own OFFBOARD
+        self._offboard_seen = False
+        self._offboard_start_s = -math.inf
+        self._hold_on_reconnect = False
+        self._last_output = VelocityCommand.zero()
+        self._last_filter_s = math.nan
+
+    # -- queries ------------------------------------------------------------------------
+
+    @property
+    def transitions(self) -> tuple[Transition, ...]:
+        """Every transition kept (the newest ``max_log``), oldest first."""
+        return tuple(self._log)
+
+    def pop_transitions(self) -> list[Transition]:
+        """The transitions since the last call (to publish and record them)."""
+        new = self._log[len(self._log) - min(self._unread, len(self._log)) :]
+        self._unread = 0
+        return new
+
+    @property
+    def commanding(self) -> bool:
+        """True while setpoints must stream (FOLLOWING or LOST): what the dead-man guards."""
+        return self._offboard_active
+
+    @property
+    def watchdog_deadline_s(self) -> float:
+        """How late the control loop may be before the watchdog stops the vehicle."""
+        return self.config.watchdog_deadline_s
+
+    @property
+    def confident_frames(self) -> int:
+        """Consecutive confident tracker results so far."""
+        return self._confident
+
+    def snapshot(self, now_s: float) -> dict[str, object]:
+        """Key facts for the published state."""
+        last = self._log[-1] if self._log else None
+        return {
+            "state": self.state.value,
+            "reason": last.reason if last else "",
+            "since_s": (now_s - last.t_s) if last else None,
+            "confident_frames": self._confident,
+            "lost_for_s": (now_s - self._lost_s) if math.isfinite(self._lost_s) else None,
+            "commanding": self._offboard_active,
+        }
+
+    # -- operator commands --------------------------------------------------------------
+
+    def select(self, now_s: float) -> Decision:
+        """A new target was selected (the app initialises the tracker)."""
+        if self.state in _ENGAGED:
+            return Decision(False, "disengage before selecting a new target")
+        self._confident = 0
+        self._estimate = None
+        self._abort_pending = False
+        self._to(FollowState.TRACKING, now_s, "target selected")
+        return Decision(True, "target selected")
+
+    def cancel(self, now_s: float) -> Decision:
+        """Forget the target; stop following if engaged."""
+        actions = self._stop_actions("target cancelled") if self._offboard_active else []
+        self._confident = 0
+        self._estimate = None
+        self._abort_pending = False
+        self._to(FollowState.IDLE, now_s, "target cancelled")
+        return Decision(True, "target cancelled", tuple(actions))
+
+    def disengage(self, now_s: float) -> Decision:
+        """Stop following; keep tracking."""
+        if self.state not in _ENGAGED:
+            return Decision(True, "not engaged")
+        actions = self._stop_actions("disengaged")
+        self._to(FollowState.TRACKING, now_s, "disengaged by the operator")
+        return Decision(True, "disengaged", tuple(actions))
+
+    def engage(self, now_s: float) -> Decision:
+        """Start following, or say why not."""
+        if self.state in _ENGAGED:
+            return Decision(True, "already engaged")
+        reason = self.engage_blocker(now_s)
+        if reason is not None:
+            return Decision(False, reason)
+        self._offboard_active = True
+        self._offboard_seen = False
+        self._offboard_start_s = now_s
+        self._abort_pending = False
+        self._lost_s = math.nan
+        self._last_output = VelocityCommand.zero()
+        self._last_filter_s = math.nan
+        self._to(FollowState.FOLLOWING, now_s, "engaged by the operator")
+        return Decision(True, "engaged", (StartOffboard("engage"),))
+
+    def engage_blocker(self, now_s: float) -> str | None:
+        """Why engage would be refused now, or None when it would be accepted."""
+        c = self.config
+        if self.state == FollowState.IDLE:
+            return "no target selected"
+        if self._confident < c.confirm_frames:
+            return f"target not confirmed ({self._confident}/{c.confirm_frames} confident frames)"
+        if not now_s - self._estimate_s <= c.estimate_timeout_s or self._estimate is None:
+            return "no current target estimate"
+        tel = self._telemetry
+        if tel is None or not now_s - self._telemetry_s <= c.telemetry_timeout_s:
+            return "no current telemetry"
+        if not tel.connected:
+            return "flight link not connected"
+        if not tel.health_ok:
+            return "vehicle not healthy"
+        if not (tel.armed and tel.in_air):
+            return "vehicle not armed and in the air"
+        if tel.flight_mode not in c.engage_modes:
+            allowed = ", ".join(m.value for m in c.engage_modes)
+            return f"flight mode {tel.flight_mode.value} not in {allowed}"
+        return self._envelope_breach(tel, strict=True) or self._target_breach(self._estimate)
+
+    # -- events -------------------------------------------------------------------------
+
+    def on_frame(self, now_s: float) -> None:
+        """A camera frame arrived."""
+        self._frame_s = now_s
+
+    def on_track(self, result: TrackResultLike | None, now_s: float) -> list[Action]:
+        """A tracker result (None: no result); counts confident frames, detects loss."""
+        ok = (
+            result is not None
+            and not result.lost
+            and math.isfinite(result.score)
+            and result.score >= self.config.confirm_min_score
+        )
+        self._confident = self._confident + 1 if ok else 0
+        if self.state == FollowState.FOLLOWING and (result is None or result.lost):
+            return self._lose(now_s, "target lost by the tracker")
+        if self.state == FollowState.LOST:
+            return self._try_regain(now_s)
+        return []
+
+    def on_estimate(self, estimate: TargetEstimate | None, now_s: float) -> list[Action]:
+        """A target estimate (None: the box was unusable or gated)."""
+        if estimate is None or not estimate.valid or not math.isfinite(estimate.range_m):
+            return []
+        self._estimate, self._estimate_s = estimate, now_s
+        if self.state in _ENGAGED:
+            breach = self._target_breach(estimate)
+            if breach is not None:
+                return self._hold(now_s, breach)
+        if self.state == FollowState.LOST:
+            return self._try_regain(now_s)
+        return []
+
+    def on_telemetry(self, telemetry: Telemetry, now_s: float) -> list[Action]:
+        """A telemetry snapshot: pilot takeover, link state and envelope breaches."""
+        self._telemetry, self._telemetry_s = telemetry, now_s
+        if not telemetry.connected:
+            return self._link_lost(now_s)
+        if self._hold_on_reconnect:
+            self._hold_on_reconnect = False
+            if telemetry.flight_mode not in PILOT_MODES:
+                return [StopOffboard("flight link back"), Hold("flight link back")]
+            return []
+        if self._offboard_active:
+            if telemetry.flight_mode == FlightMode.OFFBOARD:
+                self._offboard_seen = True
+            elif self._offboard_seen:
+                return self._pilot_took_over(telemetry, now_s)
+        if self.state in _ENGAGED:
+            breach = self._envelope_breach(telemetry, strict=False)
+            if breach is not None:
+                return self._hold(now_s, breach)
+        return []
+
+    def on_watchdog_trip(self, now_s: float) -> list[Action]:
+        """The dead-man watchdog stopped the vehicle: record it and hold."""
+        if not self._offboard_active:
+            return []
+        return self._hold(now_s, "control loop missed its deadline")
+
+    def tick(self, now_s: float) -> list[Action]:
+        """Time-driven checks: stalls, timeouts, the lost-target clock and lost_action."""
+        c = self.config
+        if self.state in _ENGAGED:
+            if not now_s - self._telemetry_s <= c.telemetry_timeout_s:
+                return self._link_lost(now_s)
+            late = now_s - self._offboard_start_s > c.offboard_confirm_s
+            if self._offboard_active and not self._offboard_seen and late:
+                return self._hold(now_s, "vehicle did not enter OFFBOARD")
+        if self.state == FollowState.FOLLOWING:
+            if not now_s - self._frame_s <= c.camera_stall_s:
+                return self._lose(now_s, "camera stalled")
+            if not now_s - self._estimate_s <= c.estimate_timeout_s:
+                return self._lose(now_s, "no current target estimate")
+        elif self.state == FollowState.LOST:
+            if not now_s - self._frame_s <= c.camera_stall_hold_s:
+                return self._hold(now_s, "camera stalled")
+            if now_s - self._lost_s >= c.lost_hold_s:
+                self._abort_pending = c.lost_action != "none"
+                return self._hold(now_s, f"target lost for {c.lost_hold_s:g} s")
+        elif (
+            self.state == FollowState.HOLD
+            and self._abort_pending
+            and now_s - self._lost_s >= c.lost_abort_s
+        ):
+            self._abort_pending = False
+            reason = f"target lost for {c.lost_abort_s:g} s"
+            self._record(now_s, f"lost_action {c.lost_action}: {reason}")
+            return [Land(reason)] if c.lost_action == "land" else [ReturnToLaunch(reason)]
+        return []
+
+    # -- the envelope -------------------------------------------------------------------
+
+    def filter(
+        self, command: VelocityCommand, telemetry: Telemetry | None, now_s: float
+    ) -> VelocityCommand:
+        """The command to send now: within the envelope while FOLLOWING, else zero."""
+        telemetry = telemetry if telemetry is not None else self._telemetry
+        if (
+            self.state != FollowState.FOLLOWING
+            or telemetry is None
+            or not math.isfinite(now_s)
+            or not now_s - self._telemetry_s <= self.config.telemetry_timeout_s
+        ):
+            self._last_output, self._last_filter_s = VelocityCommand.zero(), now_s
+            return self._last_output
+        dt = now_s - self._last_filter_s if math.isfinite(self._last_filter_s) else 0.0
+        out = clip_to_envelope(command, telemetry, self.config, self._last_output, dt)
+        self._last_output, self._last_filter_s = out, now_s
+        return out
+
+    # -- internals ----------------------------------------------------------------------
+
+    def _envelope_breach(self, tel: Telemetry, strict: bool) -> str | None:
+        c = self.config
+        if not telemetry_is_finite(tel):
+            return "telemetry position or heading invalid"
+        margin = 0.0 if strict else c.height_breach_margin_m
+        if tel.height_m < c.min_height_m - margin:
+            return f"height {tel.height_m:.1f} m below {c.min_height_m:g} m"
+        if tel.height_m > c.max_height_m + margin:
+            return f"height {tel.height_m:.1f} m above {c.max_height_m:g} m"
+        distance = math.hypot(tel.north_m, tel.east_m)
+        if distance > c.geofence_radius_m:
+            return f"geofence breached ({distance:.0f} m from home > {c.geofence_radius_m:g} m)"
+        battery = tel.battery_remaining_pct
+        if math.isfinite(battery) and battery < c.min_battery_pct:
+            return f"battery {battery:.0f}% below {c.min_battery_pct:g}%"
+        return None
+
+    def _target_breach(self, estimate: TargetEstimate | None) -> str | None:
+        if estimate is None:
+            return "no current target estimate"
+        if estimate.range_m > self.config.max_target_distance_m:
+            return f"target {estimate.range_m:.0f} m away > {self.config.max_target_distance_m:g} m"
+        return None
+
+    def _try_regain(self, now_s: float) -> list[Action]:
+        c = self.config
+        fresh = now_s - self._estimate_s <= c.estimate_timeout_s
+        frames = now_s - self._frame_s <= c.camera_stall_s
+        if self._confident >= c.confirm_frames and fresh and frames:
+            self._lost_s = math.nan
+            self._to(FollowState.FOLLOWING, now_s, "target regained")
+        return []
+
+    def _lose(self, now_s: float, reason: str) -> list[Action]:
+        self._lost_s = now_s
+        self._confident = 0
+        self._to(FollowState.LOST, now_s, reason)
+        return [SendZero(reason)]
+
+    def _hold(self, now_s: float, reason: str) -> list[Action]:
+        actions = self._stop_actions(reason) if self._offboard_active else []
+        self._to(FollowState.HOLD, now_s, reason)
+        return actions
+
+    def _stop_actions(self, reason: str) -> list[Action]:
+        self._offboard_active = False
+        tel = self._telemetry
+        if tel is not None and tel.flight_mode in PILOT_MODES:
+            return [SendZero(reason), StopSetpoints(reason)]  # the pilot's mode: leave it
+        return [SendZero(reason), StopOffboard(reason), Hold(reason)]
+
+    def _pilot_took_over(self, tel: Telemetry, now_s: float) -> list[Action]:
+        self._offboard_active = False
+        self._abort_pending = False
+        reason = f"pilot took over (mode {tel.flight_mode.value})"
+        self._to(FollowState.HOLD, now_s, reason)
+        return [StopSetpoints(reason)]
+
+    def _link_lost(self, now_s: float) -> list[Action]:
+        if self.state not in _ENGAGED:
+            return []
+        self._hold_on_reconnect = self._offboard_active
+        self._offboard_active = False
+        self._to(FollowState.HOLD, now_s, "flight link lost")
+        return [SendZero("flight link lost"), StopSetpoints("flight link lost")]
+
+    def _to(self, state: FollowState, now_s: float, reason: str) -> None:
+        previous = self.state
+        self.state = state
+        if state != FollowState.FOLLOWING:
+            self._last_output = VelocityCommand.zero()
+        self._append(Transition(now_s, previous, state, reason))
+        log.info("%s -> %s: %s", previous.value, state.value, reason)
+
+    def _record(self, now_s: float, reason: str) -> None:
+        self._append(Transition(now_s, self.state, self.state, reason))
+        log.warning("%s: %s", self.state.value, reason)
+
+    def _append(self, transition: Transition) -> None:
+        self._log.append(transition)
+        self._unread += 1
+        if len(self._log) > self._max_log:
+            del self._log[: len(self._log) - self._max_log]

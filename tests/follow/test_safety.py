@@ -1,0 +1,475 @@
+"""The safety supervisor: engage gate, loss, takeover, stalls, link, envelope, dead-man."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from follow.actions import (
+    Hold,
+    Land,
+    ReturnToLaunch,
+    SendZero,
+    StartOffboard,
+    StopOffboard,
+    StopSetpoints,
+)
+from follow.config import SafetyConfig
+from follow.deadman import DeadManSwitch
+from follow.safety import SafetySupervisor
+from follow.types import FlightMode, FollowState, TargetEstimate, Telemetry, VelocityCommand
+
+DT = 0.05
+
+
+@dataclass(frozen=True)
+class Result:
+    box_xywh: tuple[float, float, float, float] = (300.0, 200.0, 20.0, 50.0)
+    score: float = 0.9
+    lost: bool = False
+
+
+def _telemetry(**changes: object) -> Telemetry:
+    base = Telemetry(
+        down_m=-10.0,
+        flight_mode=FlightMode.HOLD,
+        armed=True,
+        in_air=True,
+        health_ok=True,
+        connected=True,
+        battery_remaining_pct=80.0,
+    )
+    return replace(base, **changes)  # type: ignore[arg-type]
+
+
+def _estimate(range_m: float = 8.0) -> TargetEstimate:
+    return TargetEstimate(
+        t_s=0.0,
+        box_xywh_px=(300.0, 200.0, 20.0, 50.0),
+        score=0.9,
+        bearing_deg=0.0,
+        elevation_deg=10.0,
+        range_m=range_m,
+        range_source="ground",
+        error_x_norm=0.0,
+        error_y_norm=0.0,
+    )
+
+
+class Driver:
+    """Feeds the supervisor a 20 Hz world whose parts can be switched off."""
+
+    def __init__(self, config: SafetyConfig | None = None) -> None:
+        self.sup = SafetySupervisor(config or SafetyConfig())
+        self.t = 0.0
+        self.visible = True
+        self.camera = True
+        self.telemetry_on = True
+        self.telemetry = _telemetry()
+        self.range_m = 8.0
+        self.actions: list[object] = []
+
+    def step(self, n: int = 1) -> list[object]:
+        out: list[object] = []
+        for _ in range(n):
+            self.t += DT
+            if self.telemetry_on:
+                out += self.sup.on_telemetry(self.telemetry, self.t)
+            if self.camera:
+                self.sup.on_frame(self.t)
+                result = Result() if self.visible else Result(score=0.0, lost=True)
+                out += self.sup.on_track(result, self.t)
+                if self.visible:
+                    out += self.sup.on_estimate(_estimate(self.range_m), self.t)
+            out += self.sup.tick(self.t)
+        self.actions += out
+        return out
+
+    def follow(self) -> None:
+        self.sup.select(self.t)
+        self.step(self.sup.config.confirm_frames)
+        decision = self.sup.engage(self.t)
+        assert decision.accepted, decision.reason
+        assert decision.actions == (StartOffboard("engage"),)
+        self.telemetry = replace(self.telemetry, flight_mode=FlightMode.OFFBOARD)
+        self.step()
+        assert self.sup.state == FollowState.FOLLOWING
+
+    def run_until(self, state: FollowState, limit_s: float) -> float:
+        start = self.t
+        while self.sup.state != state:
+            assert self.t - start <= limit_s, f"still {self.sup.state} after {limit_s} s"
+            self.step()
+        return self.t - start
+
+
+def _kinds(actions: list[object]) -> list[type]:
+    return [type(a) for a in actions]
+
+
+def test_engage_follows_and_logs_the_transition() -> None:
+    d = Driver()
+    d.follow()
+    log = d.sup.transitions
+    assert [(t.from_state, t.to_state) for t in log] == [
+        (FollowState.IDLE, FollowState.TRACKING),
+        (FollowState.TRACKING, FollowState.FOLLOWING),
+    ]
+    assert log[1].reason == "engaged by the operator" and log[1].t_s > 0.0
+    assert d.sup.commanding
+
+
+@pytest.mark.parametrize(
+    ("setup", "expect"),
+    [
+        ({"telemetry": {"health_ok": False}}, "not healthy"),
+        ({"telemetry": {"armed": False}}, "not armed"),
+        ({"telemetry": {"in_air": False}}, "not armed and in the air"),
+        ({"telemetry": {"flight_mode": FlightMode.LAND}}, "flight mode LAND"),
+        ({"telemetry": {"down_m": -1.0}}, "below"),
+        ({"telemetry": {"down_m": -200.0}}, "above"),
+        ({"telemetry": {"north_m": 500.0}}, "geofence"),
+        ({"telemetry": {"battery_remaining_pct": 5.0}}, "battery"),
+        ({"telemetry": {"yaw_deg": math.nan}}, "invalid"),
+        ({"telemetry": {"connected": False}}, "not connected"),
+        ({"range_m": 300.0}, "away"),
+        ({"visible": False}, "not confirmed"),
+    ],
+)
+def test_engage_rejections(setup: dict[str, object], expect: str) -> None:
+    d = Driver()
+    d.telemetry = replace(d.telemetry, **setup.get("telemetry", {}))  # type: ignore[arg-type]
+    d.range_m = float(setup.get("range_m", 8.0))  # type: ignore[arg-type]
+    d.visible = bool(setup.get("visible", True))
+    d.sup.select(d.t)
+    d.step(10)
+    decision = d.sup.engage(d.t)
+    assert not decision.accepted and expect in decision.reason
+    assert decision.actions == ()
+    assert d.sup.state == FollowState.TRACKING
+
+
+def test_engage_needs_a_target_and_fresh_telemetry() -> None:
+    d = Driver()
+    assert d.sup.engage(0.0).reason == "no target selected"
+    d.sup.select(d.t)
+    d.telemetry_on = False
+    d.step(10)
+    assert "telemetry" in d.sup.engage(d.t).reason
+
+
+def test_lost_target_zero_at_once_then_hold() -> None:
+    config = SafetyConfig(lost_hold_s=2.0)
+    d = Driver(config)
+    d.follow()
+    d.visible = False
+    actions = d.step()
+    assert d.sup.state == FollowState.LOST and SendZero in _kinds(actions)
+    assert d.sup.filter(VelocityCommand(3.0, 1.0, 0.5, 20.0), d.telemetry, d.t).is_zero
+    waited = d.run_until(FollowState.HOLD, 3.0)
+    assert 2.0 - DT <= waited <= 2.0 + DT
+    assert _kinds(d.actions[-3:]) == [SendZero, StopOffboard, Hold]
+    assert not d.sup.commanding
+
+
+def test_regained_before_the_hold() -> None:
+    d = Driver()
+    d.follow()
+    d.visible = False
+    d.step(10)
+    assert d.sup.state == FollowState.LOST
+    d.visible = True
+    d.run_until(FollowState.FOLLOWING, 1.0)
+    assert d.sup.transitions[-1].reason == "target regained"
+
+
+@pytest.mark.parametrize(("action", "kind"), [("land", Land), ("rtl", ReturnToLaunch)])
+def test_lost_action_after_lost_abort(action: str, kind: type) -> None:
+    config = SafetyConfig(lost_hold_s=1.0, lost_abort_s=4.0, lost_action=action)  # type: ignore[arg-type]
+    d = Driver(config)
+    d.follow()
+    d.visible = False
+    d.run_until(FollowState.HOLD, 1.5)
+    d.step(int(2.0 / DT))
+    assert kind not in _kinds(d.actions)
+    d.step(int(1.5 / DT))
+    assert _kinds(d.actions).count(kind) == 1
+
+
+def test_no_lost_action_when_none() -> None:
+    d = Driver(SafetyConfig(lost_hold_s=1.0, lost_abort_s=2.0))
+    d.follow()
+    d.visible = False
+    d.step(int(5.0 / DT))
+    assert not {Land, ReturnToLaunch} & set(_kinds(d.actions))
+
+
+def test_pilot_takeover_stops_setpoints_and_commands_no_mode() -> None:
+    d = Driver()
+    d.follow()
+    d.telemetry = replace(d.telemetry, flight_mode=FlightMode.POSCTL)
+    actions = d.step()
+    assert d.sup.state == FollowState.HOLD
+    assert _kinds(actions) == [StopSetpoints]
+    assert "pilot" in d.sup.transitions[-1].reason
+    assert not d.sup.commanding
+    d.step(100)
+    assert not {Hold, StopOffboard, StartOffboard} & set(_kinds(d.actions[len(actions) :]))
+
+
+def test_offboard_never_entered_gives_hold() -> None:
+    d = Driver(SafetyConfig(offboard_confirm_s=1.0))
+    d.sup.select(d.t)
+    d.step(10)
+    assert d.sup.engage(d.t).accepted
+    d.run_until(FollowState.HOLD, 1.2)
+    assert "OFFBOARD" in d.sup.transitions[-1].reason
+
+
+def test_camera_stall_zero_then_hold() -> None:
+    d = Driver(SafetyConfig(camera_stall_s=0.3, camera_stall_hold_s=1.0, lost_hold_s=5.0))
+    d.follow()
+    d.camera = False
+    waited = d.run_until(FollowState.LOST, 0.5)
+    assert waited <= 0.3 + 2 * DT
+    assert d.sup.transitions[-1].reason == "camera stalled"
+    d.run_until(FollowState.HOLD, 1.0)
+    assert d.sup.transitions[-1].reason == "camera stalled"
+
+
+def test_link_lost_then_hold_on_reconnect() -> None:
+    d = Driver()
+    d.follow()
+    d.telemetry = replace(d.telemetry, connected=False)
+    actions = d.step()
+    assert d.sup.state == FollowState.HOLD
+    assert _kinds(actions) == [SendZero, StopSetpoints]
+    d.telemetry = replace(d.telemetry, connected=True, flight_mode=FlightMode.OFFBOARD)
+    actions = d.step()
+    assert _kinds(actions) == [StopOffboard, Hold]
+    assert _kinds(d.step(5)) == []
+
+
+def test_reconnect_in_a_pilot_mode_leaves_the_pilot_alone() -> None:
+    d = Driver()
+    d.follow()
+    d.telemetry_on = False
+    d.run_until(FollowState.HOLD, 1.5)
+    assert d.sup.transitions[-1].reason == "flight link lost"
+    d.telemetry_on = True
+    d.telemetry = replace(d.telemetry, flight_mode=FlightMode.POSCTL)
+    assert _kinds(d.step()) == []
+
+
+@pytest.mark.parametrize(
+    ("change", "expect"),
+    [
+        ({"north_m": 150.0}, "geofence"),
+        ({"down_m": -0.5}, "below"),
+        ({"down_m": -70.0}, "above"),
+        ({"battery_remaining_pct": 3.0}, "battery"),
+        ({"north_m": math.nan}, "invalid"),
+    ],
+)
+def test_breach_gives_hold(change: dict[str, object], expect: str) -> None:
+    d = Driver()
+    d.follow()
+    d.telemetry = replace(d.telemetry, **change)  # type: ignore[arg-type]
+    actions = d.step()
+    assert d.sup.state == FollowState.HOLD and expect in d.sup.transitions[-1].reason
+    assert _kinds(actions) == [SendZero, StopOffboard, Hold]
+
+
+def test_target_too_far_gives_hold() -> None:
+    d = Driver()
+    d.follow()
+    d.range_m = 100.0
+    d.step()
+    assert d.sup.state == FollowState.HOLD and "away" in d.sup.transitions[-1].reason
+
+
+def test_only_engage_leaves_hold() -> None:
+    d = Driver(SafetyConfig(lost_hold_s=0.5))
+    d.follow()
+    d.visible = False
+    d.run_until(FollowState.HOLD, 1.0)
+    d.visible = True
+    d.step(40)
+    assert d.sup.state == FollowState.HOLD
+    d.telemetry = replace(d.telemetry, flight_mode=FlightMode.HOLD)
+    d.step()
+    assert d.sup.engage(d.t).accepted and d.sup.state == FollowState.FOLLOWING
+
+
+def test_disengage_cancel_and_select_rules() -> None:
+    d = Driver()
+    d.follow()
+    assert not d.sup.select(d.t).accepted
+    decision = d.sup.disengage(d.t)
+    assert decision.accepted and _kinds(list(decision.actions)) == [SendZero, StopOffboard, Hold]
+    assert d.sup.state == FollowState.TRACKING
+    assert d.sup.disengage(d.t).reason == "not engaged"
+    d.telemetry = replace(d.telemetry, flight_mode=FlightMode.HOLD)
+    d.step()
+    assert d.sup.engage(d.t).accepted
+    decision = d.sup.cancel(d.t)
+    assert d.sup.state == FollowState.IDLE and Hold in _kinds(list(decision.actions))
+
+
+def test_pop_transitions_returns_only_new_ones() -> None:
+    d = Driver()
+    d.follow()
+    assert len(d.sup.pop_transitions()) == 2
+    assert d.sup.pop_transitions() == []
+    d.sup.disengage(d.t)
+    assert [t.to_state for t in d.sup.pop_transitions()] == [FollowState.TRACKING]
+
+
+def test_watchdog_trip_gives_hold() -> None:
+    d = Driver()
+    d.follow()
+    actions = d.sup.on_watchdog_trip(d.t)
+    assert d.sup.state == FollowState.HOLD and SendZero in _kinds(actions)
+    assert d.sup.on_watchdog_trip(d.t) == []
+
+
+def test_dead_man_switch() -> None:
+    switch = DeadManSwitch(deadline_s=0.3, period_s=0.05)
+    assert not switch.overdue(100.0)  # not armed
+    switch.arm(0.0)
+    switch.beat(1.0)
+    assert not switch.overdue(1.3)
+    assert switch.overdue(1.36)
+    switch.trip()
+    assert not switch.overdue(5.0) and switch.trips == 1
+    with pytest.raises(ValueError):
+        DeadManSwitch(0.0, 0.05)
+
+
+def test_filter_geofence_removes_outward_speed() -> None:
+    d = Driver(SafetyConfig(geofence_radius_m=100.0, brake_time_s=2.0))
+    d.telemetry = replace(d.telemetry, north_m=99.0, yaw_deg=0.0)
+    d.follow()
+    for _ in range(100):
+        d.t += DT
+        d.sup.on_telemetry(d.telemetry, d.t)
+        out = d.sup.filter(VelocityCommand(forward_m_s=4.0, right_m_s=1.0), d.telemetry, d.t)
+    assert out.forward_m_s == pytest.approx(0.5)  # (100 - 99) / 2 s
+    assert out.right_m_s == pytest.approx(1.0)
+
+
+def test_filter_acceleration_limit() -> None:
+    config = SafetyConfig(max_horizontal_accel_m_s2=2.0, max_yaw_accel_deg_s2=100.0)
+    d = Driver(config)
+    d.follow()
+    d.sup.filter(VelocityCommand(), d.telemetry, d.t)
+    out = d.sup.filter(
+        VelocityCommand(forward_m_s=5.0, yaw_rate_deg_s=50.0), d.telemetry, d.t + 0.1
+    )
+    assert out.forward_m_s == pytest.approx(0.2)
+    assert out.yaw_rate_deg_s == pytest.approx(10.0)
+
+
+def test_filter_is_zero_unless_following() -> None:
+    d = Driver()
+    d.sup.select(d.t)
+    d.step(10)
+    assert d.sup.filter(VelocityCommand(1.0, 1.0, 1.0, 1.0), d.telemetry, d.t).is_zero
+
+
+finite_or_not = st.floats(allow_nan=True, allow_infinity=True, width=64)
+speedish = st.one_of(st.floats(-100.0, 100.0), finite_or_not)
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    commands=st.lists(st.tuples(speedish, speedish, speedish, speedish), min_size=1, max_size=8),
+    north=speedish,
+    east=speedish,
+    down=speedish,
+    yaw=speedish,
+    dts=st.lists(st.one_of(st.floats(0.0, 1.0), finite_or_not), min_size=8, max_size=8),
+)
+def test_filter_never_exceeds_the_limits(
+    commands: list[tuple[float, float, float, float]],
+    north: float,
+    east: float,
+    down: float,
+    yaw: float,
+    dts: list[float],
+) -> None:
+    config = SafetyConfig()
+    d = Driver(config)
+    d.follow()
+    tel = replace(d.telemetry, north_m=north, east_m=east, down_m=down, yaw_deg=yaw)
+    t = d.t
+    for (f, r, v, w), dt in zip(commands, dts, strict=False):
+        t = t + dt if math.isfinite(dt) else t
+        out = d.sup.filter(VelocityCommand(f, r, v, w), tel, t)
+        assert out.is_finite
+        assert out.horizontal_speed_m_s <= config.max_horizontal_speed_m_s + 1e-9
+        assert abs(out.down_m_s) <= config.max_vertical_speed_m_s + 1e-9
+        assert abs(out.yaw_rate_deg_s) <= config.max_yaw_rate_deg_s + 1e-9
+        if not all(math.isfinite(x) for x in (north, east, down, yaw)):
+            assert out.is_zero
+            continue
+        height = -down
+        if height <= config.min_height_m:
+            assert out.down_m_s <= 0.0
+        if height >= config.max_height_m:
+            assert out.down_m_s >= 0.0
+        distance = math.hypot(north, east)
+        if distance >= config.geofence_radius_m:
+            c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+            vn = out.forward_m_s * c - out.right_m_s * s
+            ve = out.forward_m_s * s + out.right_m_s * c
+            assert (vn * north + ve * east) / distance <= 1e-6
+
+
+event = st.one_of(
+    st.tuples(st.just("telemetry"), speedish, speedish, speedish, st.sampled_from(FlightMode)),
+    st.tuples(st.just("track"), st.booleans(), finite_or_not),
+    st.tuples(st.just("estimate"), finite_or_not),
+    st.tuples(st.sampled_from(["select", "engage", "disengage", "cancel", "frame", "tick"])),
+    st.tuples(st.just("command"), speedish, speedish, speedish, speedish),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(events=st.lists(event, max_size=60))
+def test_random_event_sequences_stay_safe(events: list[tuple[object, ...]]) -> None:
+    config = SafetyConfig(confirm_frames=1)
+    sup = SafetySupervisor(config)
+    tel = _telemetry(flight_mode=FlightMode.OFFBOARD)
+    t = 0.0
+    for ev in events:
+        t += DT
+        kind = ev[0]
+        if kind == "telemetry":
+            n, e, dn, mode = ev[1:]
+            tel = replace(tel, north_m=n, east_m=e, down_m=dn, flight_mode=mode)  # type: ignore[arg-type]
+            sup.on_telemetry(tel, t)
+        elif kind == "track":
+            sup.on_track(Result(score=ev[2], lost=ev[1]), t)  # type: ignore[arg-type]
+        elif kind == "estimate":
+            sup.on_estimate(_estimate(ev[1]), t)  # type: ignore[arg-type]
+        elif kind == "frame":
+            sup.on_frame(t)
+        elif kind == "tick":
+            sup.tick(t)
+        elif kind == "command":
+            out = sup.filter(VelocityCommand(*ev[1:]), tel, t)  # type: ignore[arg-type]
+            assert out.is_finite
+            assert out.horizontal_speed_m_s <= config.max_horizontal_speed_m_s + 1e-9
+            assert abs(out.down_m_s) <= config.max_vertical_speed_m_s + 1e-9
+            assert abs(out.yaw_rate_deg_s) <= config.max_yaw_rate_deg_s + 1e-9
+            if sup.state != FollowState.FOLLOWING:
+                assert out.is_zero
+        else:
+            getattr(sup, str(kind))(t)
+        assert sup.state in FollowState
+        assert sup.commanding == (sup.state in (FollowState.FOLLOWING, FollowState.LOST))
