@@ -27,9 +27,9 @@ camera:                        # match the Gazebo camera model's sensor
   pitch_down_deg: 30.0
   stabilised: true
 
-controller:
-  follow_distance_m: 8.0
-  follow_height_m: 10.0
+controller:                    # keep the target near the image centre: for a camera
+  follow_distance_m: 12.0        # pitched down by p, choose height ~ distance * tan(p)
+  follow_height_m: 8.0
 
 safety:
   max_horizontal_speed_m_s: 4.0

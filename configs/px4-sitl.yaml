@@ -18,9 +18,9 @@ tracker:
 camera:
   from_scenario: true
 
-controller:
-  follow_distance_m: 8.0
-  follow_height_m: 10.0
+controller:                    # keep the target near the image centre: for a camera
+  follow_distance_m: 12.0        # pitched down by p, choose height ~ distance * tan(p)
+  follow_height_m: 9.5
 
 safety:
   max_horizontal_speed_m_s: 5.0

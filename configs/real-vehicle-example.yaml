@@ -33,8 +33,8 @@ estimator:
   max_target_speed_m_s: 6.0
 
 controller:
-  follow_distance_m: 10.0
-  follow_height_m: 12.0
+  follow_distance_m: 14.0        # camera pitched 25 deg: height ~ distance * tan(25)
+  follow_height_m: 7.5
   forward:
     kp_per_s: 0.4
     ki_per_s2: 0.02
@@ -60,7 +60,7 @@ safety:
   max_horizontal_accel_m_s2: 1.5
   max_vertical_accel_m_s2: 1.0
   max_yaw_accel_deg_s2: 60.0
-  min_height_m: 5.0
+  min_height_m: 4.0
   max_height_m: 30.0
   geofence_radius_m: 80.0
   max_target_distance_m: 30.0

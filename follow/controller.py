@@ -3,7 +3,8 @@
 - Yaw rate from the horizontal bearing of the target (keep it centred).
 - Forward speed from ``range - follow_distance_m`` plus the target's velocity fed forward
   (projected into the body frame; the lateral part goes to the right axis).
-- Vertical speed from ``height - follow_height_m``.
+- Vertical speed from ``height - follow_height_m`` (``vertical_mode: height``), or from
+  the target's vertical offset from the optical axis (``vertical_mode: centre``).
 - Optional lateral station keeping: hold the drone at ``lateral_offset_deg`` around the
   moving target from straight behind it (positive: on the target's right).
 
@@ -114,9 +115,7 @@ class FollowController:
             bearing = estimate.bearing_deg
         yaw_rate = self._yaw.step(bearing, 0.0, dt_s)
         forward = self._forward.step(estimate.range_m, c.follow_distance_m, dt_s)
-        down = 0.0
-        if math.isfinite(estimate.vehicle_height_m):
-            down = self._vertical.step(estimate.vehicle_height_m, c.follow_height_m, dt_s)
+        down = self._vertical_step(estimate, dt_s)
         right = 0.0
         ff_forward, ff_right = _feedforward(estimate, c.feedforward_gain)
         forward += ff_forward
@@ -137,6 +136,20 @@ class FollowController:
         )
         self.last_command = command
         return command
+
+    def _vertical_step(self, estimate: TargetEstimate, dt_s: float) -> float:
+        """Down speed toward the follow height, or toward centring the target vertically."""
+        if self.config.vertical_mode == "centre":
+            elevation = estimate.elevation_deg
+            if not (math.isfinite(elevation) and abs(elevation) < 80.0):
+                return 0.0
+            # The target's vertical offset from the optical axis at its range, in metres:
+            # positive (below the axis) means too high or too close, so sink.
+            offset_m = estimate.range_m * math.tan(math.radians(elevation))
+            return self._vertical.step(offset_m, 0.0, dt_s)
+        if not math.isfinite(estimate.vehicle_height_m):
+            return 0.0
+        return self._vertical.step(estimate.vehicle_height_m, self.config.follow_height_m, dt_s)
 
     def _lateral(self, estimate: TargetEstimate, bearing_body_deg: float) -> float:
         """Right speed that moves the drone around the target toward the offset angle."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
 from follow.config._base import Section
@@ -56,13 +58,18 @@ class ControllerConfig(Section):
     """PID visual servoing toward a follow distance and height behind the target."""
 
     follow_distance_m: float = Field(
-        default=8.0,
+        default=12.0,
         ge=1.0,
         le=100.0,
         description="Horizontal distance to keep from the target (m).",
     )
     follow_height_m: float = Field(
-        default=10.0, ge=1.0, le=120.0, description="Height above home to hold (m)."
+        default=8.0, ge=1.0, le=120.0, description="Height above home to hold (m)."
+    )
+    vertical_mode: Literal["height", "centre"] = Field(
+        default="height",
+        description="'height': hold follow_height_m; 'centre': climb or sink to keep the target "
+        "vertically centred in the image (follow_height_m is then unused).",
     )
     lateral_offset_deg: float | None = Field(
         default=None,

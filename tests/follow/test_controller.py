@@ -15,9 +15,9 @@ from follow.types import TargetEstimate, VelocityCommand
 
 
 def _estimate(
-    range_m: float = 8.0,
+    range_m: float = 12.0,
     bearing_deg: float = 0.0,
-    height_m: float = 10.0,
+    height_m: float = 8.0,
     yaw_deg: float = 0.0,
     vn: float = 0.0,
     ve: float = 0.0,
@@ -75,9 +75,9 @@ def test_kinematic_loop_converges(target_vel: tuple[float, float]) -> None:
     world = KinematicWorld(target_vel)
     _fly(controller, world, 40.0)
     est = world.estimate()
-    assert est.range_m == pytest.approx(8.0, abs=0.5)
+    assert est.range_m == pytest.approx(controller.config.follow_distance_m, abs=0.5)
     assert abs(est.bearing_body_deg) < 2.0
-    assert world.h == pytest.approx(10.0, abs=0.3)
+    assert world.h == pytest.approx(controller.config.follow_height_m, abs=0.3)
 
 
 def test_lateral_offset_puts_the_drone_on_the_targets_right() -> None:
@@ -86,7 +86,7 @@ def test_lateral_offset_puts_the_drone_on_the_targets_right() -> None:
     _fly(controller, world, 60.0)
     angle = math.degrees(math.atan2(world.e - world.te, world.n - world.tn))
     assert angle == pytest.approx(90.0, abs=10.0)
-    assert world.estimate().range_m == pytest.approx(8.0, abs=1.0)
+    assert world.estimate().range_m == pytest.approx(12.0, abs=1.0)
 
 
 def test_feedforward_matches_the_target_speed() -> None:
@@ -94,7 +94,7 @@ def test_feedforward_matches_the_target_speed() -> None:
     controller = FollowController(config)
     cmd = VelocityCommand()
     for _ in range(20):
-        cmd = controller.step(_estimate(range_m=8.0, yaw_deg=90.0, vn=0.0, ve=2.0), 0.05)
+        cmd = controller.step(_estimate(range_m=12.0, yaw_deg=90.0, vn=0.0, ve=2.0), 0.05)
     assert cmd.forward_m_s == pytest.approx(2.0, abs=1e-6)
     assert cmd.right_m_s == pytest.approx(0.0, abs=1e-6)
 
@@ -133,9 +133,9 @@ def test_controller_setpoint_change_has_no_kick() -> None:
     axis = LinearAxisConfig(kp_per_s=0.2, kd=3.0, deadband_m=0.0, max_accel_m_s2=20.0)
     controller = FollowController(ControllerConfig(forward=axis, feedforward_gain=0.0))
     for _ in range(10):
-        first = controller.step(_estimate(range_m=10.0), 0.05)
-    controller.set_param("follow_distance_m", 6.0)
-    second = controller.step(_estimate(range_m=10.0), 0.05)
+        first = controller.step(_estimate(range_m=14.0), 0.05)
+    controller.set_param("follow_distance_m", 10.0)
+    second = controller.step(_estimate(range_m=14.0), 0.05)
     assert controller.terms["forward"].d == pytest.approx(0.0, abs=1e-12)
     assert second.forward_m_s - first.forward_m_s == pytest.approx(0.2 * 2.0)
 
