@@ -1,8 +1,8 @@
 # PX4 SITL without Gazebo, flown visually: MAVSDK listens where PX4 SITL sends its
 # offboard/API link (UDP 14540), and the sim camera renders the scenario from the SITL's
 # own telemetry pose, so the oracle tracker can stand in for a real camera.
-# Set on the SITL first (see docs/control.md): COM_OBL_RC_ACT 5 (Hold on offboard loss),
-# COM_OF_LOSS_T 1, COM_RCL_EXCEPT 4 (no RC needed in offboard), NAV_DLL_ACT 0.
+# Set on the SITL first (see docs/control.md): COM_OBL_RC_ACT 5 (Hold on offboard loss)
+# and COM_OF_LOSS_T 1.
 # Relative paths resolve against this file's folder.
 version: 1
 vehicle_id: px4sitl

@@ -251,3 +251,24 @@ def test_every_field_is_documented_and_numbers_are_bounded() -> None:
             if numeric and name != "uri":
                 bounded = [m for m in info.metadata if hasattr(m, "le") or hasattr(m, "lt")]
                 assert bounded, f"{model.__name__}.{name} has no upper bound"
+
+
+def test_cli_config_prints_the_resolved_config(capsys: pytest.CaptureFixture[str]) -> None:
+    from follow.cli import main
+
+    assert main(["config", "--set", "controller.follow_distance_m=9", "--json"]) == 0
+    out = capsys.readouterr().out
+    assert '"follow_distance_m": 9.0' in out
+
+
+def test_cli_config_error_exits_2_and_names_the_field(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from follow.cli import main
+
+    path = _write(tmp_path, "flight:\n  setpoint_hz: 5\n")
+    with pytest.raises(SystemExit) as info:
+        main(["config", "--config", str(path)])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert f"{path}:2: flight.setpoint_hz" in err
