@@ -315,8 +315,8 @@ class SafetySupervisor:
         distance = math.hypot(tel.north_m, tel.east_m)
         if distance > c.geofence_radius_m:
             return f"geofence breached ({distance:.0f} m from home > {c.geofence_radius_m:g} m)"
-        battery = tel.battery_remaining_pct
-        if math.isfinite(battery) and battery < c.min_battery_pct:
+        battery = tel.battery_remaining_pct  # negative or NaN: not reported, not judged
+        if math.isfinite(battery) and 0.0 <= battery < c.min_battery_pct:
             return f"battery {battery:.0f}% below {c.min_battery_pct:g}%"
         return None
 

@@ -52,18 +52,18 @@ class AppConfig(Section):
     @model_validator(mode="after")
     def _consistent(self) -> AppConfig:
         if self.tracker.type == "oracle" and self.source.type != "sim":
-            raise ValueError("the oracle tracker needs the sim source (source.type: sim)")
+            raise ValueError("tracker.type: the oracle tracker needs the sim source (source: sim)")
         if self.camera.from_scenario and self.source.type != "sim":
-            raise ValueError("camera.from_scenario needs the sim source (source.type: sim)")
+            raise ValueError("camera.from_scenario: needs the sim source (source.type: sim)")
         if self.flight.allow_takeoff and not self.flight.allow_arm:
-            raise ValueError("flight.allow_takeoff needs flight.allow_arm")
+            raise ValueError("flight.allow_takeoff: needs flight.allow_arm")
         band = self.safety
         if not band.min_height_m <= self.controller.follow_height_m <= band.max_height_m:
             raise ValueError(
-                "controller.follow_height_m must lie within safety.min_height_m..max_height_m"
+                "controller.follow_height_m: must lie within safety.min_height_m..max_height_m"
             )
         if self.controller.follow_distance_m >= band.max_target_distance_m:
             raise ValueError(
-                "controller.follow_distance_m must be below safety.max_target_distance_m"
+                "controller.follow_distance_m: must be below safety.max_target_distance_m"
             )
         return self

@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import sys
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -44,6 +45,7 @@ DEFAULT_CONFIG_PATH = REPO_ROOT / "configs" / "sim.yaml"
 OVERRIDE_ORIGIN = "--set"
 
 M = TypeVar("M", bound=BaseModel)
+_FIELD_PREFIX = re.compile(r"^Value error, ([a-z_][a-z0-9_]*(?:\.[a-z_][a-z0-9_]*)*): (.+)$", re.S)
 
 
 def parse_override(text: str) -> tuple[tuple[str, ...], Any]:
@@ -192,12 +194,6 @@ def _data_path(loc: tuple[int | str, ...], data: Any) -> tuple[str, ...]:
             out.append(str(part))
             node = node[part]
         else:
-            if (
-                isinstance(part, str)
-                and node is None
-                and part in ("sim", "opencv", "folder", "siamapn", "oracle")
-            ):
-                continue
             out.append(str(part))
             node = None
     return tuple(out)
@@ -207,13 +203,15 @@ def _line_of(root: yaml.Node | None, path: tuple[str, ...]) -> int | None:
     if root is None:
         return None
     node = root
-    for key in path:
+    for depth, key in enumerate(path):
         if isinstance(node, yaml.MappingNode):
             for key_node, value_node in node.value:
                 if str(key_node.value) == key:
                     node = value_node
                     break
             else:
+                if depth == 0:
+                    return None  # the section is not in the file at all (a default)
                 break
         elif isinstance(node, yaml.SequenceNode) and key.isdigit() and int(key) < len(node.value):
             node = node.value[int(key)]
@@ -243,8 +241,14 @@ def _issues(
     overridden: set[tuple[str, ...]],
 ) -> list[ConfigIssue]:
     issues = []
-    for error in exc.errors():
+    for details in exc.errors():
+        error: dict[str, Any] = dict(details)
         path = _data_path(tuple(error["loc"]), data)
+        named = _FIELD_PREFIX.match(str(error.get("msg", "")))
+        if named is not None:  # a model validator naming its field: "Value error, a.b: why"
+            path = (*path, *named.group(1).split("."))
+            error.update(msg=named.group(2), type="value_error")
+            error.pop("input", None)
         from_override = any(path[: len(k)] == k or k[: len(path)] == path for k in overridden)
         if from_override and path:
             issues.append(ConfigIssue(".".join(path), _reason(error), OVERRIDE_ORIGIN))

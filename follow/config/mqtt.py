@@ -24,7 +24,7 @@ class MqttTlsConfig(Section):
     @model_validator(mode="after")
     def _pair(self) -> MqttTlsConfig:
         if (self.cert_file is None) != (self.key_file is None):
-            raise ValueError("cert_file and key_file go together")
+            raise ValueError("key_file: cert_file and key_file go together")
         return self
 
 
@@ -88,7 +88,7 @@ class MqttConfig(Section):
     @model_validator(mode="after")
     def _ordered(self) -> MqttConfig:
         if self.reconnect_max_s < self.reconnect_min_s:
-            raise ValueError("reconnect_max_s must not be below reconnect_min_s")
+            raise ValueError("reconnect_max_s: must not be below reconnect_min_s")
         if self.password is not None and self.password_env is not None:
-            raise ValueError("give password or password_env, not both")
+            raise ValueError("password_env: give password or password_env, not both")
         return self

@@ -126,9 +126,9 @@ class SafetyConfig(Section):
     @model_validator(mode="after")
     def _ordered(self) -> SafetyConfig:
         if self.max_height_m <= self.min_height_m:
-            raise ValueError("max_height_m must be above min_height_m")
+            raise ValueError("max_height_m: must be above min_height_m")
         if self.lost_abort_s < self.lost_hold_s:
-            raise ValueError("lost_abort_s must not be shorter than lost_hold_s")
+            raise ValueError("lost_abort_s: must not be shorter than lost_hold_s")
         if self.camera_stall_hold_s < self.camera_stall_s:
-            raise ValueError("camera_stall_hold_s must not be shorter than camera_stall_s")
+            raise ValueError("camera_stall_hold_s: must not be shorter than camera_stall_s")
         return self

@@ -272,3 +272,10 @@ def test_cli_config_error_exits_2_and_names_the_field(
     assert info.value.code == 2
     err = capsys.readouterr().err
     assert f"{path}:2: flight.setpoint_hz" in err
+
+
+def test_cross_field_errors_name_the_field_and_line(tmp_path: Path) -> None:
+    path = _write(tmp_path, "safety:\n  min_height_m: 50\n  max_height_m: 40\n")
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert f"{path}:3: safety.max_height_m: must be above min_height_m" in str(info.value)

@@ -284,6 +284,14 @@ def test_breach_gives_hold(change: dict[str, object], expect: str) -> None:
     assert _kinds(actions) == [SendZero, StopOffboard, Hold]
 
 
+def test_unreported_battery_is_not_judged() -> None:
+    d = Driver()
+    d.telemetry = replace(d.telemetry, battery_remaining_pct=-1.0)
+    d.follow()
+    d.step(10)
+    assert d.sup.state == FollowState.FOLLOWING
+
+
 def test_target_too_far_gives_hold() -> None:
     d = Driver()
     d.follow()
