@@ -1,0 +1,73 @@
+"""Connection settings of the MQTT link (a plain value; built from the app config)."""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+from typing import Any
+
+from follow.mqtt.commands import DEFAULT_MAX_PAYLOAD_BYTES, DEFAULT_STALE_COMMAND_S
+
+__all__ = ["MqttSettings", "backoff_delay_s"]
+
+
+@dataclass(frozen=True)
+class MqttSettings:
+    """Where the broker is, who we are, and the link's limits.
+
+    TLS is used when ``tls_ca`` is set; ``tls_cert``/``tls_key`` add a client
+    certificate. Backoff after a lost or refused connection grows from
+    ``backoff_initial_s`` by doubling up to ``backoff_max_s``, each delay scaled by a
+    random factor in ``[1 - backoff_jitter, 1]``.
+    """
+
+    host: str = "127.0.0.1"
+    port: int = 1883
+    prefix: str = "siamfollow"
+    vehicle_id: str = "drone1"
+    username: str | None = None
+    password: str | None = None
+    tls_ca: str | None = None
+    tls_cert: str | None = None
+    tls_key: str | None = None
+    client_id: str | None = None
+    keepalive_s: int = 10
+    connect_timeout_s: float = 5.0
+    backoff_initial_s: float = 0.5
+    backoff_max_s: float = 30.0
+    backoff_jitter: float = 0.5
+    max_payload_bytes: int = DEFAULT_MAX_PAYLOAD_BYTES
+    stale_command_s: float = DEFAULT_STALE_COMMAND_S
+    preview_hz: float = 1.0
+    state_hz: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not 0 < self.port < 65536:
+            raise ValueError(f"port must be 1..65535, got {self.port}")
+        if self.backoff_initial_s <= 0 or self.backoff_max_s < self.backoff_initial_s:
+            raise ValueError("need 0 < backoff_initial_s <= backoff_max_s")
+        if not 0.0 <= self.backoff_jitter < 1.0:
+            raise ValueError("backoff_jitter must be in [0, 1)")
+        if (self.tls_cert is None) != (self.tls_key is None):
+            raise ValueError("tls_cert and tls_key go together")
+        if self.tls_cert is not None and self.tls_ca is None:
+            raise ValueError("a client certificate needs tls_ca")
+        if self.max_payload_bytes <= 0 or self.stale_command_s <= 0:
+            raise ValueError("max_payload_bytes and stale_command_s must be > 0")
+        if self.preview_hz < 0 or self.state_hz <= 0:
+            raise ValueError("preview_hz must be >= 0 and state_hz > 0")
+
+    @classmethod
+    def from_config(cls, config: Any, vehicle_id: str | None = None) -> MqttSettings:
+        """Build from a config object with attributes of the same names (missing ones default)."""
+        fields = cls.__dataclass_fields__
+        values = {name: getattr(config, name) for name in fields if hasattr(config, name)}
+        if vehicle_id is not None:
+            values["vehicle_id"] = vehicle_id
+        return cls(**values)
+
+
+def backoff_delay_s(settings: MqttSettings, attempt: int, rng: random.Random) -> float:
+    """The wait before reconnect attempt ``attempt`` (0 = the first retry)."""
+    base = min(settings.backoff_max_s, settings.backoff_initial_s * (2.0 ** min(attempt, 30)))
+    return base * rng.uniform(1.0 - settings.backoff_jitter, 1.0)
