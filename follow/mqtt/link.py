@@ -20,7 +20,7 @@ import time
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import aiomqtt
 from paho.mqtt.subscribeoptions import SubscribeOptions
@@ -41,6 +41,9 @@ from follow.mqtt.payloads import (
 )
 from follow.mqtt.settings import MqttSettings, backoff_delay_s
 from follow.mqtt.topics import Topics
+
+if TYPE_CHECKING:
+    from follow.config import MqttConfig
 
 __all__ = ["LinkStats", "MqttLink", "SetValidator"]
 
@@ -96,6 +99,11 @@ class MqttLink:
         self._task: asyncio.Task[None] | None = None
         self._last_preview_s = -float("inf")
         self._last_state: bytes | None = None
+
+    @classmethod
+    def from_config(cls, config: MqttConfig, vehicle_id: str, **kwargs: Any) -> MqttLink:
+        """A link built from the app's ``mqtt`` section (keyword arguments as ``__init__``)."""
+        return cls(MqttSettings.from_config(config, vehicle_id), **kwargs)
 
     # ---- lifecycle -------------------------------------------------------------
 
@@ -203,7 +211,7 @@ class MqttLink:
     def _make_client(self) -> aiomqtt.Client:
         s = self.settings
         tls = None
-        if s.tls_ca is not None:
+        if s.use_tls:
             tls = aiomqtt.TLSParameters(ca_certs=s.tls_ca, certfile=s.tls_cert, keyfile=s.tls_key)
         return aiomqtt.Client(
             s.host,
@@ -218,6 +226,7 @@ class MqttLink:
             keepalive=s.keepalive_s,
             timeout=s.connect_timeout_s,
             tls_params=tls,
+            tls_insecure=s.tls_insecure if s.use_tls else None,
             max_queued_incoming_messages=256,
             # small messages both ways: without this, Nagle plus delayed ACKs add ~40 ms
             socket_options=((socket.IPPROTO_TCP, socket.TCP_NODELAY, 1),),

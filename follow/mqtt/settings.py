@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import os
 import random
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 from follow.mqtt.commands import DEFAULT_MAX_PAYLOAD_BYTES, DEFAULT_STALE_COMMAND_S
+from follow.mqtt.errors import MqttLinkError
+
+if TYPE_CHECKING:
+    from follow.config import MqttConfig
 
 __all__ = ["MqttSettings", "backoff_delay_s"]
 
@@ -15,10 +20,10 @@ __all__ = ["MqttSettings", "backoff_delay_s"]
 class MqttSettings:
     """Where the broker is, who we are, and the link's limits.
 
-    TLS is used when ``tls_ca`` is set; ``tls_cert``/``tls_key`` add a client
-    certificate. Backoff after a lost or refused connection grows from
-    ``backoff_initial_s`` by doubling up to ``backoff_max_s``, each delay scaled by a
-    random factor in ``[1 - backoff_jitter, 1]``.
+    TLS is used when ``tls_enabled`` or ``tls_ca`` is set (no CA: the system store);
+    ``tls_cert``/``tls_key`` add a client certificate. Backoff after a lost or refused
+    connection grows from ``backoff_initial_s`` by doubling up to ``backoff_max_s``,
+    each delay scaled by a random factor in ``[1 - backoff_jitter, 1]``.
     """
 
     host: str = "127.0.0.1"
@@ -30,6 +35,8 @@ class MqttSettings:
     tls_ca: str | None = None
     tls_cert: str | None = None
     tls_key: str | None = None
+    tls_enabled: bool = False
+    tls_insecure: bool = False
     client_id: str | None = None
     keepalive_s: int = 10
     connect_timeout_s: float = 5.0
@@ -50,21 +57,56 @@ class MqttSettings:
             raise ValueError("backoff_jitter must be in [0, 1)")
         if (self.tls_cert is None) != (self.tls_key is None):
             raise ValueError("tls_cert and tls_key go together")
-        if self.tls_cert is not None and self.tls_ca is None:
-            raise ValueError("a client certificate needs tls_ca")
         if self.max_payload_bytes <= 0 or self.stale_command_s <= 0:
             raise ValueError("max_payload_bytes and stale_command_s must be > 0")
         if self.preview_hz < 0 or self.state_hz <= 0:
             raise ValueError("preview_hz must be >= 0 and state_hz > 0")
 
+    @property
+    def use_tls(self) -> bool:
+        """Whether the connection is TLS."""
+        return self.tls_enabled or self.tls_ca is not None
+
     @classmethod
-    def from_config(cls, config: Any, vehicle_id: str | None = None) -> MqttSettings:
-        """Build from a config object with attributes of the same names (missing ones default)."""
-        fields = cls.__dataclass_fields__
-        values = {name: getattr(config, name) for name in fields if hasattr(config, name)}
-        if vehicle_id is not None:
-            values["vehicle_id"] = vehicle_id
-        return cls(**values)
+    def from_config(cls, config: MqttConfig, vehicle_id: str) -> MqttSettings:
+        """Build from the app's ``mqtt`` config section and its ``vehicle_id``.
+
+        A ``password_env`` is read from the environment here; a missing variable is an
+        ``MqttLinkError`` that names it.
+        """
+        password = config.password
+        if config.password_env is not None:
+            password = os.environ.get(config.password_env)
+            if password is None:
+                raise MqttLinkError(
+                    f"mqtt.password_env: environment variable {config.password_env} is not set"
+                )
+        tls = config.tls
+
+        def path_or_none(path: object) -> str | None:
+            return None if path is None else str(path)
+
+        return cls(
+            host=config.host,
+            port=config.port,
+            prefix=config.prefix,
+            vehicle_id=vehicle_id,
+            username=config.username,
+            password=password,
+            tls_ca=path_or_none(tls.ca_file),
+            tls_cert=path_or_none(tls.cert_file),
+            tls_key=path_or_none(tls.key_file),
+            tls_enabled=tls.enabled,
+            tls_insecure=tls.insecure,
+            client_id=config.client_id or f"{config.prefix.replace('/', '-')}-{vehicle_id}",
+            keepalive_s=config.keepalive_s,
+            backoff_initial_s=config.reconnect_min_s,
+            backoff_max_s=config.reconnect_max_s,
+            max_payload_bytes=config.max_payload_bytes,
+            stale_command_s=config.stale_command_s,
+            preview_hz=config.preview_hz,
+            state_hz=config.state_hz,
+        )
 
 
 def backoff_delay_s(settings: MqttSettings, attempt: int, rng: random.Random) -> float:

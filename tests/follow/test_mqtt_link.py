@@ -309,3 +309,44 @@ def test_tls_with_client_certificate(
             assert await link.publish_state({"state": "IDLE"})
 
     asyncio.run(scenario())
+
+
+def test_settings_from_app_config(monkeypatch: pytest.MonkeyPatch) -> None:
+    from follow.config import MqttConfig
+    from follow.mqtt import MqttLinkError
+
+    config = MqttConfig(
+        port=1999,
+        prefix="fleet",
+        username="pilot",
+        password_env="TEST_MQTT_PASSWORD",
+        reconnect_min_s=0.25,
+        reconnect_max_s=4.0,
+        tls={"enabled": True, "ca_file": "ca.pem"},
+        max_payload_bytes=512,
+    )
+    monkeypatch.delenv("TEST_MQTT_PASSWORD", raising=False)
+    with pytest.raises(MqttLinkError, match="TEST_MQTT_PASSWORD"):
+        MqttSettings.from_config(config, "v7")
+    monkeypatch.setenv("TEST_MQTT_PASSWORD", "pw")
+    settings = MqttSettings.from_config(config, "v7")
+    assert (settings.port, settings.prefix, settings.vehicle_id) == (1999, "fleet", "v7")
+    assert settings.password == "pw" and settings.use_tls and settings.tls_ca == "ca.pem"
+    assert (settings.backoff_initial_s, settings.backoff_max_s) == (0.25, 4.0)
+    assert settings.max_payload_bytes == 512 and settings.client_id == "fleet-v7"
+    link = MqttLink.from_config(MqttConfig(), "v7")
+    assert link.topics.command("select") == "siamfollow/v7/cmd/select"
+
+
+def test_backoff_grows_with_jitter_and_caps() -> None:
+    import random
+
+    from follow.mqtt import backoff_delay_s
+
+    settings = MqttSettings(backoff_initial_s=0.5, backoff_max_s=8.0, backoff_jitter=0.5)
+    rng = random.Random(1)
+    delays = [[backoff_delay_s(settings, n, rng) for _ in range(50)] for n in range(8)]
+    for n, samples in enumerate(delays):
+        base = min(8.0, 0.5 * 2**n)
+        assert all(base * 0.5 <= d <= base for d in samples)
+        assert max(samples) - min(samples) > 0.1 * base  # jittered, not constant
