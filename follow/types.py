@@ -130,6 +130,17 @@ class Telemetry:
     in_air: bool = False
     health_ok: bool = False
     connected: bool = False
+    # Added by the flight link: global position, home, battery voltage, stream times.
+    latitude_deg: float = 0.0
+    longitude_deg: float = 0.0
+    absolute_altitude_m: float = 0.0
+    home_latitude_deg: float = 0.0
+    home_longitude_deg: float = 0.0
+    home_absolute_altitude_m: float = 0.0
+    home_valid: bool = False
+    battery_voltage_v: float = 0.0
+    t_position_s: float = 0.0  # monotonic time of the last local position/velocity update
+    t_attitude_s: float = 0.0  # monotonic time of the last attitude update
 
     @property
     def height_m(self) -> float:

@@ -1,0 +1,377 @@
+"""``MavsdkFlightLink``: the flight link over the in-process MAVSDK core (``mavsdk.asyncio``).
+
+One ``Mavsdk`` instance per link, created on ``connect`` and destroyed on exit (also
+after a failed attempt). Telemetry streams run as tasks that fold every item into a
+``Telemetry`` snapshot stamped with the monotonic time of its last update, so that the
+app can tell a live link from a dead one. Every MAVSDK error is converted to a
+``FlightLinkError`` with ``raise ... from``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+import time
+from collections.abc import AsyncIterator, Callable
+from types import TracebackType
+from typing import Any
+
+from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkError
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.offboard import OffboardAsync, VelocityBodyYawspeed
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+from follow.config import FlightConfig
+from follow.flight_link.errors import (
+    FlightLinkClosedError,
+    FlightLinkCommandError,
+    FlightLinkConnectError,
+    FlightLinkHealthError,
+    FlightLinkNotAllowedError,
+    FlightLinkOffboardError,
+)
+from follow.flight_link.telemetry_fold import TelemetryFold
+from follow.types import Telemetry, VelocityCommand
+
+__all__ = ["MavsdkFlightLink", "route_mavsdk_logs"]
+
+_log = logging.getLogger(__name__)
+
+_EXIT_STEP_TIMEOUT_S = 3.0
+
+
+_logs_routed = False
+
+
+def route_mavsdk_logs() -> None:
+    """Send the MAVSDK core's log lines to the ``mavsdk`` logger instead of stdout (once)."""
+    global _logs_routed
+    if _logs_routed:
+        return
+    from mavsdk.logging import LogLevel, log_subscribe
+
+    logger = logging.getLogger("mavsdk")
+    levels = {
+        LogLevel.DEBUG: logging.DEBUG,
+        LogLevel.INFO: logging.INFO,
+        LogLevel.WARN: logging.WARNING,
+        LogLevel.ERROR: logging.ERROR,
+    }
+
+    def forward(level: LogLevel, message: str, file: str | None, line: int) -> bool:
+        logger.log(levels.get(level, logging.INFO), "%s", message)
+        return True
+
+    log_subscribe(forward)
+    _logs_routed = True
+
+
+def _result_name(exc: BaseException) -> str:
+    result = getattr(exc, "result", None)
+    return str(getattr(result, "name", type(exc).__name__))
+
+
+class MavsdkFlightLink:
+    """The ``FlightLink`` over MAVSDK; see the module docstring.
+
+    ``require_health`` makes ``connect`` wait (``config.health_timeout_s``) until the
+    vehicle reports gyro, accelerometer, magnetometer, local and global position and
+    home OK. ``arm`` and ``takeoff`` refuse unless ``config.allow_arm`` /
+    ``config.allow_takeoff`` say so.
+    """
+
+    def __init__(
+        self,
+        config: FlightConfig,
+        *,
+        require_health: bool = True,
+        clock_s: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.config = config
+        self.require_health = require_health
+        self._clock_s = clock_s
+        self._fold = TelemetryFold()
+        self._updated = asyncio.Event()
+        self._mavsdk: Mavsdk | None = None
+        self._system: Any = None
+        self._action: ActionAsync | None = None
+        self._offboard: OffboardAsync | None = None
+        self._telemetry: TelemetryAsync | None = None
+        self._tasks: list[asyncio.Task[None]] = []
+        self._offboard_active = False
+        self.connect_attempts = 0
+        self.mavsdk_instances_created = 0
+        self.mavsdk_instances_destroyed = 0
+
+    # ---- lifecycle -------------------------------------------------------------
+
+    async def __aenter__(self) -> MavsdkFlightLink:
+        await self.connect()
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        await self.close()
+
+    @property
+    def connected(self) -> bool:
+        """Whether the link holds a discovered autopilot (until ``close``)."""
+        return self._mavsdk is not None
+
+    @property
+    def offboard_active(self) -> bool:
+        """Whether we started offboard and have not stopped it."""
+        return self._offboard_active
+
+    async def connect(self) -> None:
+        """Discover the autopilot (timeout and retries), start telemetry, pass the health gate."""
+        if self._mavsdk is not None:
+            return
+        cfg = self.config
+        attempts = cfg.connect_retries + 1
+        for attempt in range(attempts):
+            if attempt:
+                await asyncio.sleep(cfg.retry_backoff_s * 2 ** (attempt - 1))
+            self.connect_attempts += 1
+            mavsdk = self._new_mavsdk()
+            try:
+                await mavsdk.add_any_connection(cfg.url)
+            except MavsdkError as exc:
+                self._destroy_mavsdk(mavsdk)
+                raise FlightLinkConnectError(f"connection {cfg.url!r} refused: {exc}") from exc
+            try:
+                system = await mavsdk.first_autopilot(timeout_s=cfg.connect_timeout_s)
+            except BaseException:
+                self._destroy_mavsdk(mavsdk)
+                raise
+            if system is not None:
+                self._mavsdk, self._system = mavsdk, system
+                break
+            _log.warning(
+                "no autopilot on %s within %.1f s (attempt %d of %d)",
+                cfg.url,
+                cfg.connect_timeout_s,
+                attempt + 1,
+                attempts,
+            )
+            self._destroy_mavsdk(mavsdk)
+        else:
+            raise FlightLinkConnectError(
+                f"no autopilot on {cfg.url} after {attempts} attempt(s) "
+                f"of {cfg.connect_timeout_s:g} s"
+            )
+        self._action = ActionAsync(self._system)
+        self._offboard = OffboardAsync(self._system)
+        self._telemetry = TelemetryAsync(self._system)
+        self._start_streams()
+        if self.require_health:
+            healthy = await self.wait_telemetry(lambda t: t.health_ok, cfg.health_timeout_s)
+            if not healthy:
+                await self.close()
+                raise FlightLinkHealthError(
+                    f"autopilot on {cfg.url} not healthy (position, home) "
+                    f"within {cfg.health_timeout_s:g} s"
+                )
+
+    async def close(self) -> None:
+        """Stop offboard if we left it on, end the streams, destroy the ``Mavsdk`` instance."""
+        if self._offboard_active:
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(self.send(VelocityCommand.zero()), _EXIT_STEP_TIMEOUT_S)
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(self.stop_offboard(), _EXIT_STEP_TIMEOUT_S)
+        self._offboard_active = False
+        tasks, self._tasks = self._tasks, []
+        for task in tasks:
+            task.cancel()
+        for task in tasks:
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
+        for plugin in (self._action, self._offboard, self._telemetry):
+            if plugin is not None:
+                plugin.destroy()
+        self._action = self._offboard = self._telemetry = None
+        self._system = None
+        mavsdk, self._mavsdk = self._mavsdk, None
+        if mavsdk is not None:
+            self._destroy_mavsdk(mavsdk)
+        self._fold.on_connected(False, self._clock_s())
+
+    def _new_mavsdk(self) -> Mavsdk:
+        route_mavsdk_logs()
+        config = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
+        self.mavsdk_instances_created += 1
+        return Mavsdk(config)
+
+    def _destroy_mavsdk(self, mavsdk: Mavsdk) -> None:
+        mavsdk.destroy()
+        self.mavsdk_instances_destroyed += 1
+
+    # ---- telemetry -------------------------------------------------------------
+
+    def telemetry(self) -> Telemetry:
+        """The latest snapshot; ``t_s`` is the monotonic time of its last update."""
+        return self._fold.snapshot()
+
+    async def wait_telemetry(
+        self, predicate: Callable[[Telemetry], bool], timeout_s: float
+    ) -> bool:
+        """Wait until ``predicate(telemetry())`` holds; False on timeout."""
+        deadline = time.monotonic() + timeout_s
+        while not predicate(self.telemetry()):
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            self._updated.clear()
+            with contextlib.suppress(asyncio.TimeoutError):
+                await asyncio.wait_for(self._updated.wait(), min(remaining, 0.5))
+        return True
+
+    def _start_streams(self) -> None:
+        t = self._telemetry
+        assert t is not None
+        f = self._fold
+        streams: list[tuple[str, Callable[[], AsyncIterator[Any]], Callable[[Any, float], None]]]
+        streams = [
+            (
+                "position_velocity_ned",
+                t.subscribe_position_velocity_ned,
+                f.on_position_velocity_ned,
+            ),
+            ("attitude_euler", t.subscribe_attitude_euler, f.on_attitude_euler),
+            ("position", t.subscribe_position, f.on_position),
+            ("altitude", t.subscribe_altitude, f.on_altitude),
+            ("home", t.subscribe_home, f.on_home),
+            ("battery", t.subscribe_battery, f.on_battery),
+            ("flight_mode", t.subscribe_flight_mode, f.on_flight_mode),
+            ("in_air", t.subscribe_in_air, f.on_in_air),
+            ("armed", t.subscribe_armed, f.on_armed),
+            ("health", t.subscribe_health, f.on_health),
+            ("connected", self._system.is_connected_state, f.on_connected),
+        ]
+        f.on_connected(True, self._clock_s())
+        for name, subscribe, handler in streams:
+            self._tasks.append(
+                asyncio.create_task(self._pump(name, subscribe, handler), name=f"telemetry-{name}")
+            )
+        self._tasks.append(asyncio.create_task(self._request_rates(), name="telemetry-rates"))
+
+    async def _pump(
+        self,
+        name: str,
+        subscribe: Callable[[], AsyncIterator[Any]],
+        handler: Callable[[Any, float], None],
+    ) -> None:
+        try:
+            async for item in subscribe():
+                handler(item, self._clock_s())
+                self._updated.set()
+        except MavsdkError as exc:
+            _log.warning("telemetry stream %s ended: %s", name, exc)
+
+    async def _request_rates(self) -> None:
+        """Ask for position and attitude at ``telemetry_hz`` (best effort: PX4 pushes anyway)."""
+        t = self._telemetry
+        assert t is not None
+        hz = float(self.config.telemetry_hz)
+        for label, request in (
+            ("position_velocity_ned", t.set_rate_position_velocity_ned),
+            ("attitude_euler", t.set_rate_attitude_euler),
+        ):
+            try:
+                await request(hz)
+            except MavsdkError as exc:
+                _log.info("rate request %s at %.0f Hz refused: %s", label, hz, exc)
+
+    # ---- actions ---------------------------------------------------------------
+
+    def _require(self, plugin: Any) -> Any:
+        if plugin is None:
+            raise FlightLinkClosedError("the flight link is not connected")
+        return plugin
+
+    async def _action_call(self, name: str, call: Callable[[ActionAsync], Any]) -> None:
+        action = self._require(self._action)
+        try:
+            await call(action)
+        except MavsdkError as exc:
+            raise FlightLinkCommandError(name, _result_name(exc), str(exc)) from exc
+
+    async def arm(self) -> None:
+        """Arm; refused unless ``config.allow_arm``."""
+        if not self.config.allow_arm:
+            raise FlightLinkNotAllowedError(
+                "arming is not allowed by the config (flight.allow_arm)"
+            )
+        await self._action_call("arm", lambda a: a.arm())
+
+    async def takeoff(self, altitude_m: float | None = None) -> None:
+        """Take off to ``altitude_m`` (default ``config.takeoff_alt_m``); needs allow_takeoff."""
+        if not self.config.allow_takeoff:
+            raise FlightLinkNotAllowedError(
+                "takeoff is not allowed by the config (flight.allow_takeoff)"
+            )
+        alt = float(self.config.takeoff_alt_m if altitude_m is None else altitude_m)
+        if not math.isfinite(alt) or alt <= 0:
+            raise FlightLinkCommandError("takeoff", "BAD_ALTITUDE", f"{alt} m")
+        await self._action_call("set_takeoff_altitude", lambda a: a.set_takeoff_altitude(alt))
+        await self._action_call("takeoff", lambda a: a.takeoff())
+
+    async def land(self) -> None:
+        """Land where the vehicle is."""
+        await self._action_call("land", lambda a: a.land())
+
+    async def hold(self) -> None:
+        """Hold position (PX4 Hold/Loiter)."""
+        await self._action_call("hold", lambda a: a.hold())
+
+    async def return_to_launch(self) -> None:
+        """Return to launch."""
+        await self._action_call("return_to_launch", lambda a: a.return_to_launch())
+
+    # ---- offboard --------------------------------------------------------------
+
+    @staticmethod
+    def _setpoint(command: VelocityCommand) -> VelocityBodyYawspeed:
+        if not command.is_finite:
+            raise FlightLinkOffboardError("send", "NOT_FINITE", repr(command))
+        return VelocityBodyYawspeed(
+            float(command.forward_m_s),
+            float(command.right_m_s),
+            float(command.down_m_s),
+            float(command.yaw_rate_deg_s),
+        )
+
+    async def send(self, command: VelocityCommand) -> None:
+        """Send one body-frame velocity setpoint (MAVSDK resends it at 20 Hz until replaced)."""
+        offboard = self._require(self._offboard)
+        setpoint = self._setpoint(command)
+        try:
+            await offboard.set_velocity_body(setpoint)
+        except MavsdkError as exc:
+            raise FlightLinkOffboardError("send", _result_name(exc), str(exc)) from exc
+
+    async def start_offboard(self, initial: VelocityCommand) -> None:
+        """Set ``initial`` first (PX4 needs a setpoint), then start offboard."""
+        await self.send(initial)
+        offboard = self._require(self._offboard)
+        try:
+            await offboard.start()
+        except MavsdkError as exc:
+            raise FlightLinkOffboardError("start_offboard", _result_name(exc), str(exc)) from exc
+        self._offboard_active = True
+
+    async def stop_offboard(self) -> None:
+        """Stop offboard: MAVSDK stops streaming and commands Hold."""
+        offboard = self._require(self._offboard)
+        self._offboard_active = False
+        try:
+            await offboard.stop()
+        except MavsdkError as exc:
+            raise FlightLinkOffboardError("stop_offboard", _result_name(exc), str(exc)) from exc

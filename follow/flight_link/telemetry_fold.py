@@ -1,0 +1,140 @@
+"""Fold MAVSDK telemetry stream items into one ``follow.types.Telemetry`` snapshot.
+
+Each ``on_*`` method takes one item of a MAVSDK telemetry stream (read by attribute
+name only, so tests can pass plain namespaces) and the monotonic receive time.
+Non-finite numbers are ignored (MAVSDK reports NaN for fields it has not seen), so
+the snapshot keeps the last finite value.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from follow.types import FlightMode, Telemetry
+
+__all__ = ["TelemetryFold", "flight_mode_from_mavsdk"]
+
+
+def flight_mode_from_mavsdk(mode: Any) -> FlightMode:
+    """Map a MAVSDK ``FlightMode`` (by its name) to ours; unknown names give UNKNOWN."""
+    name = getattr(mode, "name", str(mode))
+    try:
+        return FlightMode[name]
+    except KeyError:
+        return FlightMode.UNKNOWN
+
+
+class TelemetryFold:
+    """The latest value of every stream, and when each last changed."""
+
+    def __init__(self) -> None:
+        self._values: dict[str, Any] = {}
+        self._t_s = 0.0
+
+    def _set(self, now_s: float, **values: Any) -> None:
+        for name, value in values.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                continue
+            self._values[name] = value
+        self._t_s = max(self._t_s, now_s)
+
+    @property
+    def last_update_s(self) -> float:
+        """Monotonic time of the last item of any stream (0 before the first)."""
+        return self._t_s
+
+    def on_position_velocity_ned(self, item: Any, now_s: float) -> None:
+        """LOCAL_POSITION_NED: position and velocity in the local NED frame."""
+        p, v = item.position, item.velocity
+        self._set(
+            now_s,
+            north_m=float(p.north_m),
+            east_m=float(p.east_m),
+            down_m=float(p.down_m),
+            vel_north_m_s=float(v.north_m_s),
+            vel_east_m_s=float(v.east_m_s),
+            vel_down_m_s=float(v.down_m_s),
+            t_position_s=now_s,
+        )
+
+    def on_attitude_euler(self, item: Any, now_s: float) -> None:
+        """ATTITUDE as roll, pitch, yaw in degrees."""
+        self._set(
+            now_s,
+            roll_deg=float(item.roll_deg),
+            pitch_deg=float(item.pitch_deg),
+            yaw_deg=float(item.yaw_deg),
+            t_attitude_s=now_s,
+        )
+
+    def on_position(self, item: Any, now_s: float) -> None:
+        """GLOBAL_POSITION_INT: latitude, longitude, altitudes."""
+        self._set(
+            now_s,
+            latitude_deg=float(item.latitude_deg),
+            longitude_deg=float(item.longitude_deg),
+            absolute_altitude_m=float(item.absolute_altitude_m),
+            relative_altitude_m=float(item.relative_altitude_m),
+        )
+
+    def on_altitude(self, item: Any, now_s: float) -> None:
+        """ALTITUDE: the relative altitude, where the vehicle sends it."""
+        self._set(now_s, relative_altitude_m=float(item.altitude_relative_m))
+
+    def on_home(self, item: Any, now_s: float) -> None:
+        """HOME_POSITION."""
+        lat, lon = float(item.latitude_deg), float(item.longitude_deg)
+        valid = math.isfinite(lat) and math.isfinite(lon)
+        self._set(
+            now_s,
+            home_latitude_deg=lat,
+            home_longitude_deg=lon,
+            home_absolute_altitude_m=float(item.absolute_altitude_m),
+            home_valid=valid or bool(self._values.get("home_valid", False)),
+        )
+
+    def on_battery(self, item: Any, now_s: float) -> None:
+        """BATTERY_STATUS / SYS_STATUS battery fields."""
+        self._set(
+            now_s,
+            battery_remaining_pct=float(item.remaining_percent),
+            battery_voltage_v=float(item.voltage_v),
+        )
+
+    def on_flight_mode(self, item: Any, now_s: float) -> None:
+        """The autopilot's flight mode."""
+        self._set(now_s, flight_mode=flight_mode_from_mavsdk(item))
+
+    def on_in_air(self, item: Any, now_s: float) -> None:
+        """In-air flag (from EXTENDED_SYS_STATE)."""
+        self._set(now_s, in_air=bool(item))
+
+    def on_armed(self, item: Any, now_s: float) -> None:
+        """Armed flag (from HEARTBEAT)."""
+        self._set(now_s, armed=bool(item))
+
+    def on_health(self, item: Any, now_s: float) -> None:
+        """Sensor health: OK when MAVSDK's ``health_all_ok`` conditions all hold."""
+        ok = all(
+            bool(getattr(item, name))
+            for name in (
+                "is_gyrometer_calibration_ok",
+                "is_accelerometer_calibration_ok",
+                "is_magnetometer_calibration_ok",
+                "is_local_position_ok",
+                "is_global_position_ok",
+                "is_home_position_ok",
+            )
+        )
+        self._set(now_s, health_ok=ok)
+
+    def on_connected(self, connected: bool, now_s: float) -> None:
+        """The system's connection state; not telemetry, so ``last_update_s`` stays."""
+        del now_s
+        self._values["connected"] = bool(connected)
+
+    def snapshot(self) -> Telemetry:
+        """The current values as a frozen ``Telemetry`` with ``t_s`` = last update."""
+        return dataclasses.replace(Telemetry(), t_s=self._t_s, **self._values)
