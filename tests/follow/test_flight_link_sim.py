@@ -1,0 +1,141 @@
+"""The MAVSDK flight link against the sim autopilot over real MAVLink UDP."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import socket
+import time
+
+import pytest
+
+from follow.config import FlightConfig
+from follow.flight_link import FlightLinkHealthError, MavsdkFlightLink
+from follow.types import FlightMode, VelocityCommand
+from sim.autopilot import AutopilotConfig, SimVehicle
+
+pytestmark = [pytest.mark.integration, pytest.mark.timeout(180)]
+
+BODY_NED = 8
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _config(port: int, **kw: object) -> FlightConfig:
+    values: dict[str, object] = {
+        "url": f"udpin://127.0.0.1:{port}",
+        "connect_timeout_s": 10.0,
+        "connect_retries": 1,
+        "health_timeout_s": 20.0,
+        "allow_arm": True,
+        "allow_takeoff": True,
+        "takeoff_alt_m": 3.0,
+    }
+    values.update(kw)
+    return FlightConfig(**values)  # type: ignore[arg-type]
+
+
+def test_connect_arm_takeoff_offboard_stop_and_destroy() -> None:
+    port = _free_udp_port()
+    vehicle = SimVehicle(api_port=port, config=AutopilotConfig(boot_health_delay_s=0.5))
+    link = MavsdkFlightLink(_config(port))
+
+    async def scenario() -> None:
+        async with link:
+            t = link.telemetry()
+            assert t.connected and t.health_ok and t.home_valid
+            assert time.monotonic() - t.t_s < 1.0
+
+            await link.arm()
+            assert await link.wait_telemetry(lambda t: t.armed, 10.0)
+            await link.takeoff(3.0)
+            assert await link.wait_telemetry(lambda t: t.in_air and t.height_m > 2.5, 60.0)
+            assert abs(t.relative_altitude_m) < 1.0  # the snapshot taken before is unchanged
+
+            await link.start_offboard(VelocityCommand.zero())
+            assert link.offboard_active
+            assert vehicle.wait_for(lambda v: v.mode is FlightMode.OFFBOARD, 5.0) is not None
+            assert await link.wait_telemetry(lambda t: t.flight_mode is FlightMode.OFFBOARD, 10.0)
+
+            await link.send(VelocityCommand(forward_m_s=1.0, right_m_s=-0.5, yaw_rate_deg_s=10.0))
+
+            def sent() -> bool:
+                last = vehicle.last_setpoint()
+                return last is not None and last.vx == pytest.approx(1.0)
+
+            assert await _until(sent, 5.0)
+            last = vehicle.last_setpoint()
+            assert last is not None and last.frame == BODY_NED
+            assert last.vy == pytest.approx(-0.5)
+            assert last.yaw_rate_rad_s == pytest.approx(math.radians(10.0), rel=1e-4)
+            # MAVSDK keeps streaming the latest setpoint on its own (about 20 Hz).
+            count = len(vehicle.setpoint_log())
+            await asyncio.sleep(0.5)
+            assert len(vehicle.setpoint_log()) >= count + 4
+
+            await link.stop_offboard()
+            assert not link.offboard_active
+            assert vehicle.wait_for(lambda v: v.mode is FlightMode.HOLD, 5.0) is not None
+            count = len(vehicle.setpoint_log())
+            await asyncio.sleep(0.5)
+            assert len(vehicle.setpoint_log()) <= count + 1  # streaming stopped
+
+            await link.land()
+            assert vehicle.wait_for(lambda v: v.mode is FlightMode.LAND, 5.0) is not None
+
+    with vehicle:
+        asyncio.run(scenario())
+    assert not link.connected
+    assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1
+
+
+def test_telemetry_goes_stale_when_the_vehicle_stops() -> None:
+    port = _free_udp_port()
+    vehicle = SimVehicle(api_port=port, config=AutopilotConfig(boot_health_delay_s=0.2))
+    link = MavsdkFlightLink(_config(port), require_health=False)
+
+    async def scenario() -> None:
+        with vehicle:
+            await link.connect()
+            assert await link.wait_telemetry(lambda t: t.t_position_s > 0, 10.0)
+            fresh = link.telemetry()
+            assert time.monotonic() - fresh.t_s < 0.5
+        # The vehicle is gone: updates stop and MAVSDK reports the link down (3 s).
+        stopped_s = time.monotonic()
+        assert await link.wait_telemetry(lambda t: not t.connected, 10.0)
+        stale = link.telemetry()
+        assert stale.t_s < stopped_s + 0.2
+        assert time.monotonic() - stale.t_s > 1.0
+        await link.close()
+
+    asyncio.run(scenario())
+    assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1
+
+
+def test_health_gate_times_out_and_releases() -> None:
+    port = _free_udp_port()
+    vehicle = SimVehicle(api_port=port, config=AutopilotConfig(boot_health_delay_s=60.0))
+    link = MavsdkFlightLink(_config(port, health_timeout_s=1.5))
+
+    async def scenario() -> None:
+        with pytest.raises(FlightLinkHealthError, match="not healthy"):
+            await link.connect()
+
+    with vehicle:
+        asyncio.run(scenario())
+    assert not link.connected
+    assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1
+
+
+async def _until(predicate: object, timeout_s: float) -> bool:
+    assert callable(predicate)
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        await asyncio.sleep(0.01)
+    return True
