@@ -1,0 +1,198 @@
+"""``SimCameraSource``: the sim camera rendering the scenario from the vehicle's pose.
+
+A thread renders at the scenario's fps (or ``config.fps``) from whatever pose the
+``pose_provider`` returns: the latest telemetry pose and the scenario time to render
+at, or None while there is none (then nothing is rendered and the source stalls).
+Because the pose comes from telemetry, the same source works with the in-process sim
+vehicle and with a real SITL. The ground truth of each rendered frame is kept for the
+oracle tracker and for evaluation (``truth_for(index)``, ``latest_with_truth()``).
+"""
+
+from __future__ import annotations
+
+import collections
+import importlib
+import logging
+import threading
+import time
+from collections.abc import Callable
+from types import TracebackType
+from typing import Any, Protocol
+
+from follow.config import SimSourceConfig
+from follow.geometry import Pose
+from follow.sources.base import LatestFrameSlot
+from follow.types import Frame, Telemetry
+
+__all__ = ["PoseProvider", "Renderer", "SimCameraSource", "pose_from_telemetry"]
+
+_log = logging.getLogger(__name__)
+
+PoseProvider = Callable[[], "tuple[Pose, float] | None"]
+"""Returns the camera vehicle's pose and the scenario time to render at, or None."""
+
+_TRUTH_HISTORY = 256
+
+
+class Renderer(Protocol):
+    """What ``sim.camera.SimCamera`` offers: ``render(pose, t_s)`` with ``image_bgr``, ``truth``."""
+
+    def render(self, pose: Pose, t_s: float) -> Any:
+        """Render the scene seen from ``pose`` at scenario time ``t_s``."""
+        ...
+
+
+def pose_from_telemetry(telemetry: Telemetry) -> Pose:
+    """The vehicle pose in a telemetry snapshot (NED metres, Euler degrees to radians)."""
+    import math
+
+    return Pose(
+        north_m=telemetry.north_m,
+        east_m=telemetry.east_m,
+        down_m=telemetry.down_m,
+        roll_rad=math.radians(telemetry.roll_deg),
+        pitch_rad=math.radians(telemetry.pitch_deg),
+        yaw_rad=math.radians(telemetry.yaw_deg),
+    )
+
+
+class SimCameraSource:
+    """A ``FrameSource`` over the sim camera; see the module docstring.
+
+    ``renderer`` defaults to ``sim.camera.SimCamera(scenario)``; any object with the
+    same ``render`` method will do.
+    """
+
+    def __init__(
+        self,
+        scenario: Any,
+        pose_provider: PoseProvider,
+        config: SimSourceConfig | None = None,
+        *,
+        renderer: Renderer | None = None,
+    ) -> None:
+        self.config = config or SimSourceConfig()
+        self.scenario = scenario
+        self.fps = float(self.config.fps or scenario.camera.fps)
+        self._pose_provider = pose_provider
+        self._renderer = renderer
+        self._slot = LatestFrameSlot()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._truth_lock = threading.Lock()
+        self._truths: collections.OrderedDict[int, Any] = collections.OrderedDict()
+        self.render_errors = 0
+        self.waits_for_pose = 0
+        self.last_render_s = 0.0
+
+    def __enter__(self) -> SimCameraSource:
+        self.start()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def start(self) -> None:
+        """Build the renderer (if not given) and start the render thread."""
+        if self._thread is not None:
+            return
+        if self._renderer is None:
+            camera_module = importlib.import_module("sim.camera")
+            self._renderer = camera_module.SimCamera(self.scenario)
+        self._thread = threading.Thread(target=self._run, name="sim-camera", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        """Stop the render thread."""
+        self._stop.set()
+        self._slot.close()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+
+    # ---- FrameSource -----------------------------------------------------------
+
+    def latest(self) -> Frame | None:
+        """The newest frame, or None before the first."""
+        return self._slot.latest()
+
+    def next_frame(self, timeout_s: float) -> Frame | None:
+        """Wait for a frame newer than the last returned; None on timeout."""
+        return self._slot.wait_newer(timeout_s)
+
+    @property
+    def dropped(self) -> int:
+        """Frames replaced before they were taken."""
+        return self._slot.dropped
+
+    @property
+    def frames_captured(self) -> int:
+        """Frames rendered so far."""
+        return self._slot.count
+
+    @property
+    def ended(self) -> bool:
+        """The sim camera never ends."""
+        return False
+
+    def stalled(self, now_s: float) -> bool:
+        """No frame within ``stall_timeout_s`` (no pose, or rendering too slow)."""
+        return self._slot.seconds_since_frame(now_s) > self.config.stall_timeout_s
+
+    # ---- ground truth ----------------------------------------------------------
+
+    def truth_for(self, index: int) -> Any | None:
+        """The ground truth of frame ``index`` (the last 256 frames are kept), or None."""
+        with self._truth_lock:
+            return self._truths.get(index)
+
+    def latest_with_truth(self) -> tuple[Frame, Any] | None:
+        """The newest frame with its ground truth, or None before the first."""
+        frame = self._slot.latest()
+        if frame is None:
+            return None
+        truth = self.truth_for(frame.index)
+        return None if truth is None else (frame, truth)
+
+    # ---- render thread ---------------------------------------------------------
+
+    def _run(self) -> None:
+        assert self._renderer is not None
+        period_s = 1.0 / self.fps
+        next_due = time.monotonic()
+        while not self._stop.is_set():
+            sample = self._pose_provider()
+            if sample is None:
+                self.waits_for_pose += 1
+            else:
+                self._render(*sample)
+            next_due += period_s
+            delay = next_due - time.monotonic()
+            if delay > 0:
+                self._stop.wait(delay)
+            else:  # behind (slow render or loaded machine): skip ahead, never burst
+                next_due = time.monotonic()
+
+    def _render(self, pose: Pose, t_s: float) -> None:
+        assert self._renderer is not None
+        t0 = time.monotonic()
+        try:
+            rendered = self._renderer.render(pose, t_s)
+        except Exception:  # a bad pose must not kill the camera; counted and logged
+            self.render_errors += 1
+            _log.exception("sim camera render failed at t=%.3f", t_s)
+            return
+        self.last_render_s = time.monotonic() - t0
+        # The truth is stored before the frame is published, so a consumer that sees
+        # the frame always finds its truth.
+        with self._truth_lock:
+            index = self._slot.count
+            self._truths[index] = rendered.truth
+            while len(self._truths) > _TRUTH_HISTORY:
+                self._truths.popitem(last=False)
+        self._slot.put(rendered.image_bgr, t0)
