@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 from typing import Any
 
 from follow.types import FlightMode, Telemetry
@@ -27,23 +28,30 @@ def flight_mode_from_mavsdk(mode: Any) -> FlightMode:
 
 
 class TelemetryFold:
-    """The latest value of every stream, and when each last changed."""
+    """The latest value of every stream, and when each last changed.
+
+    Thread-safe: the streams update it on the event loop while other threads (the sim
+    camera, a watchdog) take snapshots.
+    """
 
     def __init__(self) -> None:
         self._values: dict[str, Any] = {}
         self._t_s = 0.0
+        self._lock = threading.Lock()
 
     def _set(self, now_s: float, **values: Any) -> None:
-        for name, value in values.items():
-            if isinstance(value, float) and not math.isfinite(value):
-                continue
-            self._values[name] = value
-        self._t_s = max(self._t_s, now_s)
+        with self._lock:
+            for name, value in values.items():
+                if isinstance(value, float) and not math.isfinite(value):
+                    continue
+                self._values[name] = value
+            self._t_s = max(self._t_s, now_s)
 
     @property
     def last_update_s(self) -> float:
         """Monotonic time of the last item of any stream (0 before the first)."""
-        return self._t_s
+        with self._lock:
+            return self._t_s
 
     def on_position_velocity_ned(self, item: Any, now_s: float) -> None:
         """LOCAL_POSITION_NED: position and velocity in the local NED frame."""
@@ -86,14 +94,14 @@ class TelemetryFold:
     def on_home(self, item: Any, now_s: float) -> None:
         """HOME_POSITION."""
         lat, lon = float(item.latitude_deg), float(item.longitude_deg)
-        valid = math.isfinite(lat) and math.isfinite(lon)
-        self._set(
-            now_s,
-            home_latitude_deg=lat,
-            home_longitude_deg=lon,
-            home_absolute_altitude_m=float(item.absolute_altitude_m),
-            home_valid=valid or bool(self._values.get("home_valid", False)),
-        )
+        values: dict[str, Any] = {
+            "home_latitude_deg": lat,
+            "home_longitude_deg": lon,
+            "home_absolute_altitude_m": float(item.absolute_altitude_m),
+        }
+        if math.isfinite(lat) and math.isfinite(lon):
+            values["home_valid"] = True
+        self._set(now_s, **values)
 
     def on_battery(self, item: Any, now_s: float) -> None:
         """BATTERY_STATUS / SYS_STATUS battery fields."""
@@ -133,8 +141,11 @@ class TelemetryFold:
     def on_connected(self, connected: bool, now_s: float) -> None:
         """The system's connection state; not telemetry, so ``last_update_s`` stays."""
         del now_s
-        self._values["connected"] = bool(connected)
+        with self._lock:
+            self._values["connected"] = bool(connected)
 
     def snapshot(self) -> Telemetry:
         """The current values as a frozen ``Telemetry`` with ``t_s`` = last update."""
-        return dataclasses.replace(Telemetry(), t_s=self._t_s, **self._values)
+        with self._lock:
+            values, t_s = dict(self._values), self._t_s
+        return dataclasses.replace(Telemetry(), t_s=t_s, **values)
