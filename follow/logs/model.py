@@ -176,7 +176,8 @@ class FlightLog:
 
     Times in tracks, modes, armed intervals and setpoints are seconds since
     ``start_time_s``, the first record's timestamp. ``time_base`` says what that is:
-    ``"unix"`` (a tlog's wall clock) or ``"boot"`` (a ULog's time since boot).
+    ``"unix"`` (a tlog's wall clock) or ``"boot"`` (a ULog's PX4 clock: time since boot on
+    hardware; some SITL setups run it on the wall clock).
     """
 
     path: Path

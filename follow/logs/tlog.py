@@ -76,7 +76,11 @@ def _setpoint(msg: Any, t_s: float) -> Setpoint:
             _masked(position[1], mask, 2),
             _masked(position[2], mask, 4),
         ),
-        velocity_m_s=(_masked(msg.vx, mask, 8), _masked(msg.vy, mask, 16), _masked(msg.vz, mask, 32)),
+        velocity_m_s=(
+            _masked(msg.vx, mask, 8),
+            _masked(msg.vy, mask, 16),
+            _masked(msg.vz, mask, 32),
+        ),
         yaw_rate_rad_s=_masked(msg.yaw_rate, mask, 2048),
         system_id=int(msg.get_srcSystem()),
     )

@@ -181,7 +181,12 @@ def _correct_times(raw: list[tuple[float, Any]]) -> tuple[list[float], int, int]
         nxt = times[i + 1] if i + 1 < len(times) else None
         if not out:
             after = times[i + 2] if i + 2 < len(times) else None
-            if nxt is not None and not _within(nxt - t) and after is not None and _within(after - nxt):
+            if (
+                nxt is not None
+                and not _within(nxt - t)
+                and after is not None
+                and _within(after - nxt)
+            ):
                 jumps += 1
                 out.append(nxt)
             else:

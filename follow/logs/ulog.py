@@ -220,12 +220,9 @@ def read_ulog(path: str | Path) -> FlightLog:
     except (struct.error, ValueError, IndexError, KeyError, TypeError, UnicodeDecodeError):
         return _empty(path, tail)
     topics = _Topics(ulog)
-    # Some topics carry samples from just before the header's start time.
-    first_sample_us = min(
-        (int(d["timestamp"][0]) for d in topics.by_name.values() if len(d["timestamp"])),
-        default=int(ulog.start_timestamp),
-    )
-    t0_us = min(int(ulog.start_timestamp), first_sample_us)
+    # Times are relative to the logger's start; a few samples written at start-up carry
+    # earlier timestamps and so get slightly negative times.
+    t0_us = int(ulog.start_timestamp)
     end_s = max(int(ulog.last_timestamp) - t0_us, 0) * 1e-6
     modes, armed = _modes_and_armed(topics, t0_us, end_s)
     dropouts = list(ulog.dropouts)
