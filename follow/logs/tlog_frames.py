@@ -214,7 +214,7 @@ def scan_tlog_bytes(data: bytes) -> TlogScan:
     scanner.run()
     times, jumps, gaps = _correct_times(scanner.raw)
     records = []
-    for t, (_, message) in zip(times, scanner.raw):
+    for t, (_, message) in zip(times, scanner.raw, strict=True):
         message._timestamp = t
         records.append(TlogRecord(t, message))
     return TlogScan(

@@ -144,13 +144,13 @@ def _modes_and_armed(
         return (), ()
     t_s = (np.asarray(status["timestamp"], dtype=np.float64) - t0_us) * 1e-6
     modes: list[ModeChange] = []
-    for t, nav_state in zip(t_s, status["nav_state"]):
+    for t, nav_state in zip(t_s, status["nav_state"], strict=True):
         name = nav_state_name(int(nav_state))
         if not modes or modes[-1].mode != name:
             modes.append(ModeChange(float(t), name))
     armed: list[ArmedInterval] = []
     since: float | None = None
-    for t, state in zip(t_s, status["arming_state"]):
+    for t, state in zip(t_s, status["arming_state"], strict=True):
         if int(state) == _ARMING_STATE_ARMED and since is None:
             since = float(t)
         elif int(state) != _ARMING_STATE_ARMED and since is not None:
