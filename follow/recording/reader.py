@@ -56,6 +56,31 @@ class RecordedFrame:
     image_bgr: np.ndarray
 
 
+def _mp4_has_index(path: Path) -> bool:
+    """True when an MP4 file has its ``moov`` box (written when the segment is closed)."""
+    try:
+        with open(path, "rb") as f:
+            while header := f.read(8):
+                if len(header) < 8:
+                    return False
+                size, box = int.from_bytes(header[:4], "big"), header[4:]
+                if box == b"moov":
+                    return True
+                if size == 1:
+                    large = f.read(8)
+                    if len(large) < 8:
+                        return False
+                    size = int.from_bytes(large, "big") - 8
+                elif size == 0:
+                    return False
+                if size < 8:
+                    return False
+                f.seek(size - 8, 1)
+    except OSError:
+        return False
+    return False
+
+
 def _read_jsonl(path: Path) -> tuple[tuple[dict[str, Any], ...], int]:
     rows: list[dict[str, Any]] = []
     damaged = 0
@@ -152,8 +177,8 @@ class Recording:
 
     @staticmethod
     def _segment_frames(path: Path, entries: list[FrameIndexEntry]) -> Iterator[RecordedFrame]:
-        if not path.exists():
-            return
+        if not _mp4_has_index(path):
+            return  # the segment that was open when the recorder died
         capture = cv2.VideoCapture(str(path))
         try:
             if not capture.isOpened():
