@@ -39,6 +39,7 @@ from follow.recording.folder import (
     FlightFolder,
 )
 from follow.recording.items import ItemKind, RecordingSink, RecordItem
+from follow.recording.video import RecordingError
 from follow.types import FollowState, Frame, Telemetry, VelocityCommand
 
 __all__ = ["MANIFEST_JSON", "RECORDING_FORMAT", "Recorder", "RecorderStats", "StopReason"]
@@ -95,6 +96,7 @@ class Recorder:
     ``clock`` is the monotonic clock the caller's timestamps use (``Frame.t_capture_s``
     and the ``t_s`` arguments); wall-clock times are derived from it with the offset
     measured at start. ``sink`` replaces the flight-folder writer (for tests).
+    Raises ``RecordingError`` only when the flight folder cannot be created.
     """
 
     def __init__(
@@ -129,7 +131,12 @@ class Recorder:
         if not config.enabled:
             self._closed = True
             return
-        self.flight_dir.mkdir(parents=True)
+        try:
+            self.flight_dir.mkdir(parents=True)
+        except OSError as exc:
+            raise RecordingError(
+                f"cannot create the flight folder {self.flight_dir}: {exc}"
+            ) from exc
         self._sink: RecordingSink = sink or FlightFolder(
             self.flight_dir, config, self.clock_offset_s, self._t0_s
         )
@@ -362,7 +369,10 @@ class Recorder:
                     self._stop_reason = StopReason.CLOSE_TIMEOUT
                     self._stop_detail = f"writer still busy after {timeout_s} s"
             logger.warning("recorder: writer did not finish within %.1f s", timeout_s)
-        self._write_manifest(complete=True)
+        try:
+            self._write_manifest(complete=True)
+        except OSError as exc:
+            logger.warning("recorder: cannot write %s: %s", MANIFEST_JSON, exc)
         return self.stats()
 
     def _write_manifest(self, complete: bool) -> None:
