@@ -105,6 +105,7 @@ class Setpoint:
     ``frame`` names the coordinate frame (a MAV_FRAME name, or ``"LOCAL_NED"`` for a PX4
     trajectory setpoint). ``position`` is (x, y, z) in metres for local frames and
     (lat_deg, lon_deg, alt_m) for global frames; components the setpoint ignores are NaN.
+    ``system_id`` is the sender's MAVLink system id (0 when the log does not say).
     """
 
     t_s: float

@@ -30,6 +30,8 @@ JUMP_FORWARD_S = 10.0
 # How far the next record's timestamp may be from the last good one for a bad frame's
 # declared length to be trusted (so the whole frame is skipped at once).
 _NEXT_RECORD_WINDOW_S = 60.0
+# Before the first good record: a tlog timestamp lies between 2000 and 2100.
+_PLAUSIBLE_UNIX_S = (946_684_800.0, 4_102_444_800.0)
 
 _OK, _SHORT, _BAD_CRC, _UNDECODABLE, _UNKNOWN_ID, _NOT_A_FRAME = range(6)
 
@@ -114,9 +116,9 @@ class _Scanner:
             return True
         if pos + 9 > len(data) or data[pos + 8] not in (MAGIC_V1, MAGIC_V2):
             return False
-        if self.last_good_s is None:
-            return True
         (t_us,) = _TIMESTAMP.unpack_from(data, pos)
+        if self.last_good_s is None:
+            return _PLAUSIBLE_UNIX_S[0] <= t_us * 1e-6 <= _PLAUSIBLE_UNIX_S[1]
         return abs(t_us * 1e-6 - self.last_good_s) <= _NEXT_RECORD_WINDOW_S
 
     def next_candidate(self, pos: int) -> int:

@@ -179,7 +179,7 @@ def _setpoints(topics: _Topics, t0_us: int) -> tuple[Setpoint, ...]:
             position=(float(pos[0][i]), float(pos[1][i]), float(pos[2][i])),
             velocity_m_s=(float(vel[0][i]), float(vel[1][i]), float(vel[2][i])),
             yaw_rate_rad_s=float(yaw_rate[i]),
-            system_id=1,
+            system_id=0,
         )
         for i in range(size)
     )

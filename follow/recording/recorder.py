@@ -95,7 +95,9 @@ class Recorder:
 
     ``clock`` is the monotonic clock the caller's timestamps use (``Frame.t_capture_s``
     and the ``t_s`` arguments); wall-clock times are derived from it with the offset
-    measured at start. ``sink`` replaces the flight-folder writer (for tests).
+    measured at start. ``config_snapshot`` (a mapping or a pydantic model) is saved as
+    ``config.yaml``; ``weights_path`` is hashed into ``weights.json`` by the writer
+    thread. ``sink`` replaces the flight-folder writer (for tests).
     Raises ``RecordingError`` only when the flight folder cannot be created.
     """
 
@@ -105,7 +107,7 @@ class Recorder:
         out_dir: str | Path,
         *,
         flight_name: str | None = None,
-        config_snapshot: Mapping[str, Any] | None = None,
+        config_snapshot: object | None = None,
         weights_path: str | Path | None = None,
         sink: RecordingSink | None = None,
         clock: Callable[[], float] = time.monotonic,
@@ -220,7 +222,10 @@ class Recorder:
         alt_msl_m: float | None = None,
         t_s: float | None = None,
     ) -> bool:
-        """Queue telemetry for ``flight.tlog`` (HEARTBEAT, ATTITUDE, LOCAL/GLOBAL position)."""
+        """Queue telemetry for ``flight.tlog`` (HEARTBEAT, ATTITUDE, LOCAL/GLOBAL position).
+
+        ``t_s`` (monotonic, default now) stamps the messages; ``telemetry.t_s`` is not used.
+        """
         payload = (telemetry, lat_deg, lon_deg, alt_msl_m)
         return self._put(RecordItem(ItemKind.TELEMETRY, self._now(t_s), payload))
 

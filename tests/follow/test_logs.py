@@ -3,6 +3,7 @@ and damaged copies are read past with the damage counted."""
 
 from __future__ import annotations
 
+import json
 import random
 from collections import Counter
 from pathlib import Path
@@ -206,3 +207,18 @@ def test_clear_errors_for_missing_or_unknown_files(tmp_path: Path) -> None:
         read_flight_log(fake)
     with pytest.raises(LogError):
         read_tlog(tmp_path / "missing.tlog")
+
+
+def test_log_info_command_prints_the_summary(
+    tlog_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from follow.cli import main
+
+    assert main(["log-info", str(tlog_dir / QUADPLANE)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["messages"] == 23894
+    assert [m["mode"] for m in summary["modes"]] == ["QLOITER", "CIRCLE", "GUIDED", "QLAND"]
+    assert 60.0 <= summary["relative_alt_range_m"][1] <= 66.0
+    assert summary["damage"]["any"] is False
+    assert main(["log-info", str(tmp_path / "missing.tlog")]) == 2
+    assert "no such file" in capsys.readouterr().err
