@@ -101,15 +101,18 @@ def static_targets(
     x1, y1, x2, y2 = gt.unbind(-1)
     px, py = grid.cell_centres(gt.device)
     scale = grid.scale_px
-    shape_target = torch.stack(
-        [
-            px[None] - x1[:, None, None],
-            x2[:, None, None] - px[None],
-            py[None] - y1[:, None, None],
-            y2[:, None, None] - py[None],
-        ],
-        dim=1,
-    ) / scale
+    shape_target = (
+        torch.stack(
+            [
+                px[None] - x1[:, None, None],
+                x2[:, None, None] - px[None],
+                py[None] - y1[:, None, None],
+                y2[:, None, None] - py[None],
+            ],
+            dim=1,
+        )
+        / scale
+    )
 
     idx = cell_index(gt, grid)  # (B, 4) unclipped ix1, iy1, ix2, iy2
     ix1, iy1, ix2, iy2 = idx.unbind(-1)

@@ -154,6 +154,11 @@ def siamapn_loss(
         + w.shape * shape
     )
     return LossBreakdown(
-        total, cls1.detach(), cls2.detach(), cls3.detach(), l1.detach(), iou.detach(),
+        total,
+        cls1.detach(),
+        cls2.detach(),
+        cls3.detach(),
+        l1.detach(),
+        iou.detach(),
         shape.detach(),
     )

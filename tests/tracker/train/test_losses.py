@@ -31,7 +31,9 @@ def test_balanced_cross_entropy_hand_case() -> None:
 def test_balanced_cross_entropy_without_positives_is_half_negative_term() -> None:
     logits = torch.zeros(1, 2, 1, 2)
     labels = torch.tensor([[0, -1]])
-    assert math.isclose(float(balanced_cross_entropy(logits, labels)), 0.5 * math.log(2.0), rel_tol=1e-6)
+    assert math.isclose(
+        float(balanced_cross_entropy(logits, labels)), 0.5 * math.log(2.0), rel_tol=1e-6
+    )
 
 
 def test_centerness_bce_hand_case() -> None:

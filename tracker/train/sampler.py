@@ -1,0 +1,180 @@
+"""Training pairs: a template and a search crop of the same target, with augmentation.
+
+Pair ``i`` of epoch ``e`` is drawn from ``numpy.random.default_rng([seed, e, i])``, so
+the data are a pure function of the seed, whatever the number of loader workers or
+ranks and however often the run is resumed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from tracker.train.augment import PhotometricConfig, color_offset, domain_randomise, motion_blur
+from tracker.train.crops import CropWindow, context_side_px, crop_window, transform_box
+from tracker.train.datasets import VideoSequence
+from tracker.train.errors import DatasetError
+
+__all__ = ["PairSampler", "PairSource", "SamplerConfig", "TrainingPair"]
+
+
+@dataclass(frozen=True)
+class SamplerConfig:
+    """Crop sizes and the official augmentation (template and search)."""
+
+    exemplar_size_px: int = 127
+    search_size_px: int = 287
+    context_amount: float = 0.5
+    template_shift_px: float = 4.0
+    template_scale: float = 0.05
+    search_shift_px: float = 64.0
+    search_scale: float = 0.18
+    negative_prob: float = 0.05
+    context_patch_px: int = 511
+    template_photometric: PhotometricConfig = field(
+        default_factory=lambda: PhotometricConfig(blur_prob=0.0)
+    )
+    search_photometric: PhotometricConfig = field(default_factory=PhotometricConfig)
+
+
+@dataclass(frozen=True)
+class PairSource:
+    """Sequences of one dataset, how often it is drawn and the frame gap allowed."""
+
+    name: str
+    sequences: tuple[VideoSequence, ...]
+    weight: float = 1.0
+    frame_range: int = 100
+
+
+@dataclass(frozen=True)
+class TrainingPair:
+    """One sample: crops as float32 ``(3, H, W)`` BGR 0..255 and the search box corners."""
+
+    template: np.ndarray
+    search: np.ndarray
+    search_box_xyxy_px: np.ndarray
+    negative: bool
+
+
+def _uniform(rng: np.random.Generator) -> float:
+    return float(rng.uniform(-1.0, 1.0))
+
+
+class PairSampler(Dataset[dict[str, torch.Tensor]]):
+    """A map-style dataset of ``pairs_per_epoch`` pairs; call :meth:`set_epoch` each epoch."""
+
+    def __init__(
+        self,
+        sources: list[PairSource],
+        config: SamplerConfig,
+        pairs_per_epoch: int,
+        seed: int,
+    ) -> None:
+        usable = [s for s in sources if any(len(q.valid_indices) for q in s.sequences)]
+        if not usable:
+            raise DatasetError("no training source has a sequence with a valid box")
+        self.sources = usable
+        self.config = config
+        self.pairs_per_epoch = pairs_per_epoch
+        self.seed = seed
+        self.epoch = 0
+        weights = np.array([s.weight for s in usable], dtype=np.float64)
+        self._source_p = weights / weights.sum()
+        self._valid = [[q for q in s.sequences if len(q.valid_indices)] for s in usable]
+
+    def set_epoch(self, epoch: int) -> None:
+        """Select the epoch whose pairs ``__getitem__`` returns."""
+        self.epoch = epoch
+
+    def __len__(self) -> int:
+        return self.pairs_per_epoch
+
+    def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
+        pair = self.pair(self.epoch, index)
+        return {
+            "template": torch.from_numpy(pair.template),
+            "search": torch.from_numpy(pair.search),
+            "box": torch.from_numpy(pair.search_box_xyxy_px),
+            "negative": torch.tensor(pair.negative),
+        }
+
+    def pair(self, epoch: int, index: int) -> TrainingPair:
+        """Pair ``index`` of ``epoch`` (deterministic)."""
+        rng = np.random.default_rng([self.seed, epoch, index])
+        src = int(rng.choice(len(self.sources), p=self._source_p))
+        seqs = self._valid[src]
+        seq = seqs[int(rng.integers(len(seqs)))]
+        valid = seq.valid_indices
+        t_idx = int(valid[rng.integers(len(valid))])
+        negative = bool(rng.random() < self.config.negative_prob)
+        if negative:
+            other_src = int(rng.choice(len(self.sources), p=self._source_p))
+            others = self._valid[other_src]
+            s_seq = others[int(rng.integers(len(others)))]
+            s_valid = s_seq.valid_indices
+            s_idx = int(s_valid[rng.integers(len(s_valid))])
+        else:
+            s_seq = seq
+            rng_frames = self.sources[src].frame_range
+            near = valid[np.abs(valid - t_idx) <= rng_frames]
+            s_idx = int(near[rng.integers(len(near))])
+        cfg = self.config
+        template, _ = self._crop(
+            seq,
+            t_idx,
+            rng,
+            cfg.exemplar_size_px,
+            cfg.template_shift_px,
+            cfg.template_scale,
+            cfg.template_photometric,
+        )
+        search, box = self._crop(
+            s_seq,
+            s_idx,
+            rng,
+            cfg.search_size_px,
+            cfg.search_shift_px,
+            cfg.search_scale,
+            cfg.search_photometric,
+        )
+        return TrainingPair(template, search, box, negative)
+
+    def _crop(
+        self,
+        seq: VideoSequence,
+        frame: int,
+        rng: np.random.Generator,
+        out_px: int,
+        shift_px: float,
+        scale: float,
+        photometric: PhotometricConfig,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        path = seq.frame_paths[frame]
+        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if image is None:
+            raise DatasetError(f"{path}: cannot read image")
+        x, y, w, h = (float(v) for v in seq.boxes_xywh_px[frame])
+        cfg = self.config
+        unit = context_side_px(w, h, cfg.context_amount) / cfg.exemplar_size_px
+        sx = out_px * (1.0 + _uniform(rng) * scale)
+        sy = out_px * (1.0 + _uniform(rng) * scale)
+        patch = cfg.context_patch_px
+        sx, sy = min(sx, patch - 1), min(sy, patch - 1)
+        dx = float(np.clip(_uniform(rng) * shift_px, -(patch - sx) / 2, (patch - sx) / 2))
+        dy = float(np.clip(_uniform(rng) * shift_px, -(patch - sy) / 2, (patch - sy) / 2))
+        # Shifting the window by +d moves the target by -d in the crop.
+        window = CropWindow(x + w / 2 + dx * unit, y + h / 2 + dy * unit, sx * unit, sy * unit)
+        b, g, r = (float(v) for v in image.reshape(-1, 3).mean(axis=0))
+        mean = (b, g, r)
+        crop = crop_window(image, window, out_px, mean).astype(np.float32)
+        crop = color_offset(crop, rng, photometric.color_std)
+        crop = domain_randomise(crop, rng, photometric)
+        if photometric.blur_prob > 0 and rng.random() < photometric.blur_prob:
+            crop = motion_blur(crop, rng, photometric.blur_max_px)
+        box = transform_box(np.array([x, y, x + w, y + h]), window, out_px)
+        return np.ascontiguousarray(np.clip(crop, 0, 255).transpose(2, 0, 1)), box
