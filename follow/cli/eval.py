@@ -1,0 +1,105 @@
+"""``follow eval DATASET --tracker siamapn|csrt|kcf|mil [...] --out DIR``: one-pass evaluation.
+
+DATASET is a sequence folder (``img/`` + ``groundtruth.txt``, or GOT-10k style) or a
+folder of them. Every tracker runs on the same sequences; the command writes per-sequence
+and overall tables, the predicted boxes and success / precision plots.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+TRACKERS = ("siamapn", "csrt", "kcf", "mil")
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``eval`` subcommand."""
+    p = subparsers.add_parser("eval", help="one-pass evaluation of trackers on a dataset")
+    p.add_argument("dataset", type=Path, help="a sequence folder or a folder of sequences")
+    p.add_argument(
+        "--tracker",
+        action="append",
+        choices=TRACKERS,
+        required=True,
+        help="tracker to evaluate (repeat for several)",
+    )
+    p.add_argument("--weights", type=Path, default=None, help="SiamAPN weights (for siamapn)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--max-frames", type=int, default=None, help="evaluate only the first N frames")
+    p.add_argument("--sequence", action="append", default=None, help="only these sequence names")
+    p.add_argument(
+        "--precision",
+        choices=("fp32", "bf16", "fp16", "auto"),
+        default="fp32",
+        help="SiamAPN inference precision",
+    )
+    p.add_argument("--device", default="cpu", help="SiamAPN device (cpu, cuda)")
+    p.set_defaults(handler=_run)
+
+
+def _factories(args: argparse.Namespace) -> dict[str, Any]:
+    from tracker.eval.baselines import OpenCVTracker, opencv_factory
+
+    out: dict[str, Any] = {}
+    for name in dict.fromkeys(args.tracker):
+        if name == "siamapn":
+            if args.weights is None:
+                raise ValueError("--tracker siamapn needs --weights PATH")
+            from tracker import SiamAPNTracker, TrackerConfig, load_siamapn
+
+            model = load_siamapn(args.weights)
+            cfg = TrackerConfig(precision=args.precision)
+            out[name] = lambda m=model, c=cfg: SiamAPNTracker(m, c, device=args.device)
+        else:
+            opencv_factory(name)  # fail now, with the fix in the message, if it is missing
+            out[name] = lambda k=name: OpenCVTracker(k)
+    return out
+
+
+def _run(args: argparse.Namespace) -> int:
+    from follow.cli._eval_report import write_plots, write_tables
+    from tracker.errors import TrackerError
+    from tracker.eval.metrics import summarise
+    from tracker.eval.runner import SequenceRun, run_sequence
+    from tracker.train.datasets import find_sequence_dirs, read_got10k_sequence, read_otb_sequence
+    from tracker.train.errors import DatasetError
+
+    try:
+        dirs = find_sequence_dirs(args.dataset)
+        if args.sequence:
+            dirs = [d for d in dirs if d.name in set(args.sequence)]
+        if not dirs:
+            raise DatasetError(f"{args.dataset}: no sequences found")
+        seqs = [
+            read_otb_sequence(d) if (d / "img").is_dir() else read_got10k_sequence(d) for d in dirs
+        ]
+        factories = _factories(args)
+    except (DatasetError, TrackerError, ValueError, OSError) as exc:
+        print(f"follow eval: {exc}", file=sys.stderr)
+        return 2
+    runs: dict[str, list[SequenceRun]] = {name: [] for name in factories}
+    for seq in seqs:
+        for name, make in factories.items():
+            run = run_sequence(name, make, seq, args.max_frames)
+            runs[name].append(run)
+            m = run.metrics
+            print(
+                f"{name:8s} {seq.name:28s} AUC {m.success_auc:.3f}  P@20 {m.precision_20px:.3f}"
+                f"  nP {m.norm_precision:.3f}  {run.fps:7.1f} fps",
+                flush=True,
+            )
+    overall = {name: summarise([r.metrics for r in rs]) for name, rs in runs.items()}
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows = write_tables(args.out, runs, overall)
+    write_plots(args.out, overall, args.dataset.name)
+    print("\noverall:")
+    for r in rows:
+        print(
+            f"  {r['tracker']:8s} AUC {r['success_auc']}  P@20 {r['precision_20px']}  "
+            f"nP {r['norm_precision']}  {r['fps']} fps  ({r['sequences']} sequences)"
+        )
+    print(f"tables and plots in {args.out}")
+    return 0

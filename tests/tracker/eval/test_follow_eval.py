@@ -1,0 +1,80 @@
+"""``follow eval`` on a few frames of a real aerial sequence with OpenCV's MIL."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from follow.cli import main
+from tracker.eval.baselines import ContribTrackerMissingError, OpenCVTracker, opencv_factory
+from tracker.eval.metrics import iou_xywh
+from tracker.types import Tracker
+
+SEQ = "uav123_10fps_person11"
+
+
+@pytest.mark.integration
+def test_follow_eval_mil_writes_tables_and_plots(shared_data: Path, tmp_path: Path) -> None:
+    out = tmp_path / "eval"
+    rc = main(
+        [
+            "eval",
+            str(shared_data / "sot"),
+            "--sequence",
+            SEQ,
+            "--tracker",
+            "mil",
+            "--max-frames",
+            "6",
+            "--out",
+            str(out),
+        ]
+    )
+    assert rc == 0
+    with (out / "per_sequence.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["sequence"] for r in rows] == [SEQ]
+    assert int(rows[0]["frames"]) == 6
+    assert 0.0 <= float(rows[0]["success_auc"]) <= 1.0 and float(rows[0]["fps"]) > 0
+    # MIL stays on a walking person for six frames at 10 fps.
+    assert float(rows[0]["precision_20px"]) >= 0.5
+    overall = (out / "overall.csv").read_text().splitlines()
+    assert overall[0].startswith("tracker,sequences,frames,success_auc")
+    for name in ("success.png", "precision.png", "norm_precision.png"):
+        image = cv2.imread(str(out / name))
+        assert image is not None and image.shape[0] > 100
+    boxes = np.loadtxt(out / "boxes" / "mil" / f"{SEQ}.txt", delimiter=",")
+    assert boxes.shape == (6, 4)
+
+
+def test_opencv_baseline_satisfies_the_tracker_interface() -> None:
+    rng = np.random.default_rng(0)
+    texture = rng.integers(0, 255, (24, 32, 3), dtype=np.uint8)
+    frame = cv2.resize(texture, (160, 120), interpolation=cv2.INTER_NEAREST)
+    cv2.rectangle(frame, (60, 40), (90, 80), (0, 200, 255), -1)
+    cv2.circle(frame, (75, 60), 8, (255, 0, 0), -1)
+    tracker = OpenCVTracker("mil")
+    assert isinstance(tracker, Tracker)
+    tracker.init(frame, (60.0, 40.0, 31.0, 41.0))
+    result = tracker.update(frame)
+    iou = iou_xywh(np.array([result.box_xywh]), np.array([[60.0, 40.0, 31.0, 41.0]]))
+    assert iou[0] > 0.5 and not result.lost
+
+
+def test_missing_contrib_tracker_names_the_fix(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    try:
+        opencv_factory("csrt")
+    except ContribTrackerMissingError:
+        pass
+    else:
+        pytest.skip("this OpenCV build has the contrib trackers")
+    rc = main(["eval", str(tmp_path), "--tracker", "csrt", "--out", str(tmp_path / "o")])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "opencv-contrib-python-headless" in err or "no sequences" in err

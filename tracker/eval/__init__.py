@@ -1,0 +1,1 @@
+"""One-pass evaluation (OPE) of single-object trackers: metrics, runs and baselines."""

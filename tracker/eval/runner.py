@@ -1,0 +1,63 @@
+"""Run a tracker through a sequence one pass (OPE) and time it."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from tracker.eval.metrics import SequenceMetrics, evaluate_sequence
+from tracker.train.datasets import VideoSequence
+from tracker.types import Tracker
+
+__all__ = ["SequenceRun", "run_sequence"]
+
+
+@dataclass(frozen=True)
+class SequenceRun:
+    """Boxes of one tracker on one sequence, its metrics and its speed."""
+
+    tracker: str
+    sequence: str
+    boxes_xywh_px: np.ndarray
+    scores: np.ndarray
+    metrics: SequenceMetrics
+    update_seconds: float
+    updates: int
+
+    @property
+    def fps(self) -> float:
+        """Frames per second of ``update`` calls (image decoding excluded)."""
+        return self.updates / self.update_seconds if self.update_seconds > 0 else float("nan")
+
+
+def run_sequence(
+    name: str,
+    make_tracker: Callable[[], Tracker],
+    seq: VideoSequence,
+    max_frames: int | None = None,
+) -> SequenceRun:
+    """Initialise on the first frame's ground truth, then ``update`` on every later frame."""
+    n = len(seq) if max_frames is None else min(len(seq), max_frames)
+    tracker = make_tracker()
+    boxes = np.zeros((n, 4))
+    scores = np.zeros(n)
+    first_gt = seq.boxes_xywh_px[0]
+    elapsed = 0.0
+    for i in range(n):
+        frame = cv2.imread(str(seq.frame_paths[i]), cv2.IMREAD_COLOR)
+        if frame is None:
+            raise FileNotFoundError(f"{seq.frame_paths[i]}: cannot read image")
+        if i == 0:
+            tracker.init(frame, tuple(float(v) for v in first_gt))  # type: ignore[arg-type]
+            boxes[0], scores[0] = first_gt, 1.0
+            continue
+        t0 = time.perf_counter()
+        result = tracker.update(frame)
+        elapsed += time.perf_counter() - t0
+        boxes[i], scores[i] = result.box_xywh, result.score
+    metrics = evaluate_sequence(seq.name, boxes, seq.boxes_xywh_px[:n])
+    return SequenceRun(name, seq.name, boxes, scores, metrics, elapsed, n - 1)
