@@ -9,10 +9,12 @@ Per accepted box:
 1. Bearing and elevation of the box centre from ``CameraModel.pixel_angles_deg``, and the
    horizontal bearing from the vehicle's heading from the centre's NED ray.
 2. Range: the ray through the box's bottom centre (the target's feet) meets the flat
-   ground (``CameraModel.ground_point``). When that ray is within
-   ``min_ray_depression_deg`` of the horizon, misses the ground, lands beyond
-   ``max_ground_range_m``, or the feet are cut off by the image edge, the box size and a
-   known target height (or width) give the distance along the centre ray instead.
+   ground (``CameraModel.ground_point``); that is the near edge of the footprint, so the
+   point moves half ``target_width_m`` further along the ray to the target's centre.
+   When that ray is within ``min_ray_depression_deg`` of the horizon, misses the ground,
+   lands beyond ``max_ground_range_m``, or the feet are cut off by the image edge, the
+   box size and a known target height (or width) give the distance along the centre ray
+   instead.
 3. Gates reject a box whose centre jumps, whose area changes too fast, or whose range
    disagrees with the prediction; after ``gate_reset_frames`` rejections in a row the
    filter restarts on the new box (the tracker may be right and we wrong).
@@ -164,6 +166,12 @@ class TargetEstimator:
             if depression_deg >= cfg.min_ray_depression_deg:
                 point = self.camera.ground_point(u_c, v_feet, pose, cfg.ground_down_m)
                 if point is not None:
+                    # The box bottom is the near edge of the footprint: the target's centre
+                    # lies about half its width further along the ray.
+                    horiz = math.hypot(float(ray[0]), float(ray[1]))
+                    if horiz > 1e-9:
+                        push = cfg.target_width_m / 2.0 / horiz
+                        point = point + push * np.array([ray[0], ray[1], 0.0])
                     rng = math.hypot(point[0] - pose.north_m, point[1] - pose.east_m)
                     if rng <= cfg.max_ground_range_m:
                         return _Measurement(float(point[0]), float(point[1]), "ground")

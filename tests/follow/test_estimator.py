@@ -79,7 +79,7 @@ def test_ground_range_from_the_feet(target: tuple[float, float]) -> None:
     )
     assert est is not None and est.range_source == "ground"
     truth = math.hypot(*target)
-    assert est.range_m == pytest.approx(truth, rel=0.04)
+    assert est.range_m == pytest.approx(truth, rel=0.02)
     assert est.bearing_body_deg == pytest.approx(
         math.degrees(math.atan2(target[1], target[0])), abs=1.5
     )

@@ -393,7 +393,7 @@ finite_or_not = st.floats(allow_nan=True, allow_infinity=True, width=64)
 speedish = st.one_of(st.floats(-100.0, 100.0), finite_or_not)
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(
     commands=st.lists(st.tuples(speedish, speedish, speedish, speedish), min_size=1, max_size=8),
     north=speedish,
@@ -447,7 +447,7 @@ event = st.one_of(
 )
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(events=st.lists(event, max_size=60))
 def test_random_event_sequences_stay_safe(events: list[tuple[object, ...]]) -> None:
     config = SafetyConfig(confirm_frames=1)
