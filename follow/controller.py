@@ -9,7 +9,9 @@
   moving target from straight behind it (positive: on the target's right).
 
 Each axis: PID with deadband, anti-windup and a filtered derivative on the measurement
-(``follow.pid``), then an output limit and a slew (acceleration) limit. No estimate, or a
+(``follow.pid``), then an output limit and a slew (acceleration) limit. The loop may run
+faster than the tracker: an estimate seen again (same ``t_s``) updates P and I but not
+the derivative. No estimate, or a
 bad one, gives the zero command at once and resets the loops; the next engage ramps up
 from zero. Pure and synchronous: ``step(estimate, dt_s)``. The safety filter
 (``follow.safety``) still bounds whatever comes out.
@@ -46,6 +48,7 @@ class FollowController:
         }
         self._apply(c)
         self.last_command = VelocityCommand.zero()
+        self._last_estimate_t_s = math.nan
 
     # -- runtime parameters -------------------------------------------------------------
 
@@ -95,6 +98,7 @@ class FollowController:
         for limiter in self._slew.values():
             limiter.reset(0.0)
         self.last_command = VelocityCommand.zero()
+        self._last_estimate_t_s = math.nan
 
     @property
     def terms(self) -> dict[str, PidTerms]:
@@ -110,12 +114,14 @@ class FollowController:
         if dt_s == 0.0:
             return self.last_command
         c = self.config
+        new = estimate.t_s != self._last_estimate_t_s
+        self._last_estimate_t_s = estimate.t_s
         bearing = estimate.bearing_body_deg
         if not math.isfinite(bearing):
             bearing = estimate.bearing_deg
-        yaw_rate = self._yaw.step(bearing, 0.0, dt_s)
-        forward = self._forward.step(estimate.range_m, c.follow_distance_m, dt_s)
-        down = self._vertical_step(estimate, dt_s)
+        yaw_rate = self._yaw.step(bearing, 0.0, dt_s, new)
+        forward = self._forward.step(estimate.range_m, c.follow_distance_m, dt_s, new)
+        down = self._vertical_step(estimate, dt_s, new)
         right = 0.0
         ff_forward, ff_right = _feedforward(estimate, c.feedforward_gain)
         forward += ff_forward
@@ -137,7 +143,7 @@ class FollowController:
         self.last_command = command
         return command
 
-    def _vertical_step(self, estimate: TargetEstimate, dt_s: float) -> float:
+    def _vertical_step(self, estimate: TargetEstimate, dt_s: float, new: bool) -> float:
         """Down speed toward the follow height, or toward centring the target vertically."""
         if self.config.vertical_mode == "centre":
             elevation = estimate.elevation_deg
@@ -146,10 +152,11 @@ class FollowController:
             # The target's vertical offset from the optical axis at its range, in metres:
             # positive (below the axis) means too high or too close, so sink.
             offset_m = estimate.range_m * math.tan(math.radians(elevation))
-            return self._vertical.step(offset_m, 0.0, dt_s)
+            return self._vertical.step(offset_m, 0.0, dt_s, new)
         if not math.isfinite(estimate.vehicle_height_m):
             return 0.0
-        return self._vertical.step(estimate.vehicle_height_m, self.config.follow_height_m, dt_s)
+        height = estimate.vehicle_height_m
+        return self._vertical.step(height, self.config.follow_height_m, dt_s, new)
 
     def _lateral(self, estimate: TargetEstimate, bearing_body_deg: float) -> float:
         """Right speed that moves the drone around the target toward the offset angle."""

@@ -56,6 +56,7 @@ class Pid:
         self.d_filter_tau_s = d_filter_tau_s
         self._integral = 0.0  # the I term's contribution, in output units
         self._last_measurement: float | None = None
+        self._since_sample_s = 0.0
         self._d_filtered = 0.0
         self.last = PidTerms(0.0, 0.0, 0.0, 0.0)
 
@@ -63,6 +64,7 @@ class Pid:
         """Forget the integral and the derivative history."""
         self._integral = 0.0
         self._last_measurement = None
+        self._since_sample_s = 0.0
         self._d_filtered = 0.0
         self.last = PidTerms(0.0, 0.0, 0.0, 0.0)
 
@@ -71,27 +73,35 @@ class Pid:
         """The integral term's present contribution to the output."""
         return self._integral
 
-    def step(self, measurement: float, setpoint: float, dt_s: float) -> float:
+    def step(
+        self, measurement: float, setpoint: float, dt_s: float, new_sample: bool = True
+    ) -> float:
         """One update; returns the output bounded to ``±output_limit``.
 
-        A non-finite measurement or setpoint, or ``dt_s <= 0``, resets and returns 0.
+        ``new_sample=False`` says the measurement is the same sample as last time (the
+        loop runs faster than the sensor): P and I act as usual, the derivative holds its
+        value instead of seeing a zero rate followed by a jump. A non-finite measurement
+        or setpoint, or ``dt_s <= 0``, resets and returns 0.
         """
         if not (math.isfinite(measurement) and math.isfinite(setpoint) and dt_s > 0.0):
             self.reset()
             return 0.0
+        self._since_sample_s += dt_s
         error = measurement - setpoint
         if abs(error) <= self.deadband:
             error = 0.0
         else:
             error -= math.copysign(self.deadband, error)
         p = self.kp * error
-        d = 0.0
-        if self._last_measurement is not None:
-            rate = (measurement - self._last_measurement) / dt_s
-            alpha = dt_s / (self.d_filter_tau_s + dt_s)
+        if self._last_measurement is None:
+            self._last_measurement, self._since_sample_s = measurement, 0.0
+        elif new_sample:
+            span = self._since_sample_s
+            rate = (measurement - self._last_measurement) / span
+            alpha = span / (self.d_filter_tau_s + span)
             self._d_filtered += alpha * (rate - self._d_filtered)
-            d = self.kd * self._d_filtered
-        self._last_measurement = measurement
+            self._last_measurement, self._since_sample_s = measurement, 0.0
+        d = self.kd * self._d_filtered
         unsaturated = p + self._integral + d
         pushing_out = (unsaturated >= self.output_limit and error > 0.0) or (
             unsaturated <= -self.output_limit and error < 0.0

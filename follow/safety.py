@@ -230,9 +230,11 @@ class SafetySupervisor:
             return self._link_lost(now_s)
         if self._hold_on_reconnect:
             self._hold_on_reconnect = False
-            if telemetry.flight_mode not in PILOT_MODES:
-                return [StopOffboard("flight link back"), Hold("flight link back")]
-            return []
+            if telemetry.flight_mode in PILOT_MODES:
+                self._record(now_s, f"flight link back, pilot in {telemetry.flight_mode.value}")
+                return []
+            self._record(now_s, "flight link back: hold")
+            return [StopOffboard("flight link back"), Hold("flight link back")]
         if self._offboard_active:
             if telemetry.flight_mode == FlightMode.OFFBOARD:
                 self._offboard_seen = True

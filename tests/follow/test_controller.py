@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import random
 
@@ -13,6 +14,8 @@ from follow.estimator import wrap_deg
 from follow.pid import Pid, SlewLimiter
 from follow.types import TargetEstimate, VelocityCommand
 
+_CLOCK = itertools.count()
+
 
 def _estimate(
     range_m: float = 12.0,
@@ -23,7 +26,7 @@ def _estimate(
     ve: float = 0.0,
 ) -> TargetEstimate:
     return TargetEstimate(
-        t_s=0.0,
+        t_s=next(_CLOCK) * 0.05,  # every estimate is a new sample
         box_xywh_px=(300.0, 200.0, 20.0, 50.0),
         score=0.9,
         bearing_deg=bearing_deg,
@@ -148,6 +151,31 @@ def test_derivative_is_filtered() -> None:
         pid.step(1.0, 0.0, 0.05)  # one-sample step in the measurement
     assert raw.last.d == pytest.approx(20.0)
     assert 0.0 < smooth.last.d < 3.0
+
+
+def test_repeated_sample_holds_the_derivative() -> None:
+    pid = Pid(kp=0.0, ki=0.0, kd=1.0, output_limit=1e6, integral_limit=0.0, d_filter_tau_s=0.0)
+    pid.step(0.0, 0.0, 0.05)
+    pid.step(0.0, 0.0, 0.05, new_sample=False)
+    pid.step(1.0, 0.0, 0.05)  # the new sample came 0.1 s after the previous one
+    assert pid.last.d == pytest.approx(10.0)
+    pid.step(1.0, 0.0, 0.05, new_sample=False)
+    assert pid.last.d == pytest.approx(10.0)
+
+
+def test_controller_sees_a_repeated_estimate_as_one_sample() -> None:
+    axis = LinearAxisConfig(
+        kp_per_s=0.0, kd=1.0, d_filter_tau_s=0.0, deadband_m=0.0, max_accel_m_s2=20.0
+    )
+    controller = FollowController(ControllerConfig(forward=axis, feedforward_gain=0.0))
+    first = _estimate(range_m=12.0)
+    controller.step(first, 0.05)
+    controller.step(first, 0.05)
+    assert controller.terms["forward"].d == 0.0
+    controller.step(
+        TargetEstimate(**{**first.__dict__, "t_s": first.t_s + 0.1, "range_m": 13.0}), 0.05
+    )
+    assert controller.terms["forward"].d == pytest.approx(10.0)
 
 
 def test_deadband_is_continuous() -> None:
