@@ -23,7 +23,9 @@ import math
 from typing import Any
 
 from follow.config.controller import ControllerConfig
+from follow.config.errors import ConfigError
 from follow.config.loader import with_value
+from follow.config.safety import SafetyConfig
 from follow.estimator import wrap_deg
 from follow.pid import Pid, PidTerms, SlewLimiter, clamp
 from follow.types import TargetEstimate, VelocityCommand
@@ -34,8 +36,13 @@ __all__ = ["FollowController"]
 class FollowController:
     """The visual-servoing controller; gains are settable at run time within bounds."""
 
-    def __init__(self, config: ControllerConfig | None = None) -> None:
+    def __init__(
+        self, config: ControllerConfig | None = None, safety: SafetyConfig | None = None
+    ) -> None:
+        """``safety``, when given, also bounds ``follow_height_m`` and ``follow_distance_m``
+        set at run time (to the height band and below ``max_target_distance_m``)."""
         self.config = config or ControllerConfig()
+        self.safety = safety
         c = self.config
         self._yaw = Pid(0, 0, 0, 1, 0)
         self._forward = Pid(0, 0, 0, 1, 0)
@@ -69,6 +76,10 @@ class FollowController:
         reason, and then changes nothing. Integrators and filters keep their state.
         """
         config = with_value(self.config, name, value, origin="set")
+        if self.safety is not None:
+            reason = _outside_envelope(config, self.safety)
+            if reason is not None:
+                raise ConfigError.single("set", name, reason)
         self._apply(config)
         self.config = config
         return config
@@ -173,6 +184,14 @@ class FollowController:
         # Moving right turns the line of sight clockwise seen from the target: the angle
         # from the target decreases, so a positive error needs a move to the left.
         return -c.lateral_gain_per_s * estimate.range_m * error_rad
+
+
+def _outside_envelope(config: ControllerConfig, safety: SafetyConfig) -> str | None:
+    if not safety.min_height_m <= config.follow_height_m <= safety.max_height_m:
+        return f"follow_height_m must lie within {safety.min_height_m:g}..{safety.max_height_m:g} m"
+    if config.follow_distance_m >= safety.max_target_distance_m:
+        return f"follow_distance_m must be below {safety.max_target_distance_m:g} m"
+    return None
 
 
 def _feedforward(estimate: TargetEstimate, gain: float) -> tuple[float, float]:

@@ -8,7 +8,13 @@ import random
 
 import pytest
 
-from follow.config import ConfigError, ControllerConfig, LinearAxisConfig, YawAxisConfig
+from follow.config import (
+    ConfigError,
+    ControllerConfig,
+    LinearAxisConfig,
+    SafetyConfig,
+    YawAxisConfig,
+)
 from follow.controller import FollowController
 from follow.estimator import wrap_deg
 from follow.pid import Pid, SlewLimiter
@@ -272,6 +278,18 @@ def test_set_param_validates_and_changes_nothing_on_error() -> None:
             controller.set_param(name, value)
         assert name in str(info.value)
         assert controller.config is before
+
+
+def test_set_param_respects_the_safety_envelope() -> None:
+    safety = SafetyConfig(min_height_m=3.0, max_height_m=30.0, max_target_distance_m=25.0)
+    controller = FollowController(ControllerConfig(), safety)
+    controller.set_param("follow_height_m", 20.0)
+    with pytest.raises(ConfigError, match=r"follow_height_m must lie within 3\.\.30"):
+        controller.set_param("follow_height_m", 40.0)
+    with pytest.raises(ConfigError, match="follow_distance_m must be below 25"):
+        controller.set_param("follow_distance_m", 30.0)
+    assert controller.config.follow_height_m == 20.0
+    assert controller.config.follow_distance_m == 12.0
 
 
 def test_set_param_takes_effect() -> None:
