@@ -122,3 +122,21 @@ def test_closed_loop_follows_a_walking_person(vertical_mode: str) -> None:
     rms = math.sqrt(sum(x * x for x in distance_errors) / len(distance_errors))
     assert rms < 1.5
     assert centred / frames > 0.95
+
+
+def test_core_step_benchmark_runs(capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+    import runpy
+    import sys
+    from pathlib import Path
+
+    bench = Path(__file__).resolve().parents[2] / "bench" / "core_step.py"
+    argv = sys.argv
+    sys.argv = [str(bench), "--frames", "60"]
+    try:
+        runpy.run_path(str(bench), run_name="__main__")
+    finally:
+        sys.argv = argv
+    figures = json.loads(capsys.readouterr().out)
+    assert figures["frames"] == 60 and figures["state"] == "FOLLOWING"
+    assert figures["estimator_median_us"] > 0.0
