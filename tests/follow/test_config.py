@@ -189,7 +189,7 @@ def test_cross_section_rules() -> None:
         load_config(None, ["safety.lost_abort_s=1", "safety.lost_hold_s=3"])
 
 
-def test_cli_helper_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+def test_load_config_or_exit_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as info:
         load_config_or_exit(None, ["safety.geofence_radius_m=oops"])
     assert info.value.code == 2
