@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import contextlib
 import io
+import itertools
 import math
 import struct
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from pyulog import ULog
@@ -29,11 +31,12 @@ from follow.logs.model import (
 from follow.logs.px4_modes import nav_state_name
 from follow.logs.tlog import enum_name
 
-__all__ = ["read_ulog", "ulog_truncated_tail_bytes"]
+__all__ = ["read_ulog", "timestamp_outliers", "ulog_truncated_tail_bytes"]
 
 ULOG_MAGIC = b"ULog\x01\x12\x35"
 _HEADER_LEN = 16
 _MSG_HEADER = struct.Struct("<HB")
+_T = TypeVar("_T")
 _ARMING_STATE_ARMED = 2  # the same value in old and new vehicle_status definitions
 
 
@@ -67,19 +70,69 @@ def _or_nan(values: np.ndarray | None, size: int) -> np.ndarray:
     return values if values is not None else np.full(size, math.nan)
 
 
+# A topic's timestamps never go backwards; a sample that steps back more than this, or
+# forward more than the second figure and then back, is a corrupt timestamp.
+_BACK_US = 1_000_000
+_FORWARD_US = 60_000_000
+# Topics logged to the end finish within this of each other; a later end is corrupt.
+_END_AGREEMENT_US = 1_000_000
+
+
+def timestamp_outliers(t_us: np.ndarray) -> np.ndarray:
+    """Mask of isolated corrupt timestamps in one topic's (monotonic) timestamp array."""
+    t = np.asarray(t_us, dtype=np.float64)  # uint64 with a flipped top bit stays positive
+    bad = np.zeros(t.size, dtype=bool)
+    if t.size < 2:
+        return bad
+    step = np.diff(t)
+    d_prev = np.concatenate(([0], step))
+    d_next = np.concatenate((step, [0]))
+    high = (d_prev > _FORWARD_US) & (d_next < -_BACK_US)
+    low = (d_prev < -_BACK_US) & (d_next > _BACK_US)
+    bad |= high | low
+    bad[0] |= bool(d_next[0] < -_BACK_US)
+    bad[-1] |= bool(d_prev[-1] > _FORWARD_US or d_prev[-1] < -_BACK_US)
+    return bad
+
+
 class _Topics:
-    """The first instance of each topic, as dicts of arrays."""
+    """The first instance of each topic, as dicts of arrays, corrupt timestamps removed."""
 
     def __init__(self, ulog: ULog) -> None:
         self.by_name: dict[str, dict[str, np.ndarray]] = {}
         self.counts: Counter[str] = Counter()
+        self.timestamp_outliers = 0
+        self.malformed = 0
+        ends: list[float] = []
         for dataset in ulog.data_list:
-            self.counts[dataset.name] += len(dataset.data["timestamp"])
+            data = dataset.data
+            if "timestamp" not in data:
+                self.malformed += 1  # a corrupt format definition
+                continue
+            bad = timestamp_outliers(data["timestamp"])
+            if bad.any():
+                self.timestamp_outliers += int(bad.sum())
+                data = {name: values[~bad] for name, values in data.items()}
+            size = len(data["timestamp"])
+            self.counts[dataset.name] += size
+            if size:
+                ends.append(float(np.max(np.asarray(data["timestamp"], dtype=np.float64))))
             if dataset.multi_id == 0:
-                self.by_name[dataset.name] = dataset.data
+                self.by_name[dataset.name] = data
+
+        self.last_us = max(_agreed_end(ends), float(ulog.start_timestamp))
 
     def get(self, name: str) -> dict[str, np.ndarray] | None:
         return self.by_name.get(name)
+
+
+def _agreed_end(ends: list[float]) -> float:
+    """The latest topic end that another topic's end confirms (the only one if alone)."""
+    ordered = sorted(ends, reverse=True)
+    for latest, runner_up in itertools.pairwise(ordered):
+        if latest - runner_up <= _END_AGREEMENT_US:
+            return latest
+    return ordered[-1] if ordered else 0.0
 
 
 def _global_track(topics: _Topics, t0_us: int) -> GlobalTrack | None:
@@ -89,7 +142,8 @@ def _global_track(topics: _Topics, t0_us: int) -> GlobalTrack | None:
     t_s = (np.asarray(gpos["timestamp"], dtype=np.float64) - t0_us) * 1e-6
     alt = np.asarray(gpos["alt"], dtype=np.float64)
     home = topics.get("home_position")
-    home_alt = float(home["alt"][0]) if home is not None and len(home["alt"]) else float(alt[0])
+    has_home = home is not None and len(home["alt"]) > 0
+    home_alt = float(np.median(home["alt"])) if home is not None and has_home else float(alt[0])
     size = t_s.size
     return GlobalTrack(
         t_s=t_s,
@@ -223,30 +277,50 @@ def read_ulog(path: str | Path) -> FlightLog:
     # Times are relative to the logger's start; a few samples written at start-up carry
     # earlier timestamps and so get slightly negative times.
     t0_us = int(ulog.start_timestamp)
-    end_s = max(int(ulog.last_timestamp) - t0_us, 0) * 1e-6
-    modes, armed = _modes_and_armed(topics, t0_us, end_s)
+    end_s = max(topics.last_us - t0_us, 0.0) * 1e-6
+    malformed = topics.malformed
+
+    def guarded(extract: Callable[[], _T], empty: _T) -> _T:
+        # A corrupt definition can leave a topic without the fields it should have.
+        nonlocal malformed
+        try:
+            return extract()
+        except (KeyError, ValueError, IndexError, TypeError):
+            malformed += 1
+            return empty
+
+    no_modes: tuple[tuple[ModeChange, ...], tuple[ArmedInterval, ...]] = ((), ())
+    modes, armed = guarded(lambda: _modes_and_armed(topics, t0_us, end_s), no_modes)
+    global_track = guarded(lambda: _global_track(topics, t0_us), None)
+    local_track = guarded(lambda: _local_track(topics, t0_us), None)
+    attitude_track = guarded(lambda: _attitude_track(topics, t0_us), None)
+    no_setpoints: tuple[Setpoint, ...] = ()
+    setpoints = guarded(lambda: _setpoints(topics, t0_us), no_setpoints)
+    vehicle_type = guarded(lambda: _vehicle_type(topics, ulog), "UNKNOWN")
     dropouts = list(ulog.dropouts)
     return FlightLog(
         path=path,
         format=LogFormat.ULOG,
-        vehicle_type=_vehicle_type(topics, ulog),
+        vehicle_type=vehicle_type,
         autopilot=str(ulog.msg_info_dict.get("sys_name", "PX4")),
         system_id=None,
         message_counts=dict(topics.counts),
         start_time_s=t0_us * 1e-6,
         end_time_s=t0_us * 1e-6 + end_s,
         time_base="boot",
-        global_track=_global_track(topics, t0_us),
-        local_track=_local_track(topics, t0_us),
-        attitude_track=_attitude_track(topics, t0_us),
+        global_track=global_track,
+        local_track=local_track,
+        attitude_track=attitude_track,
         modes=modes,
         armed_intervals=armed,
-        setpoints=_setpoints(topics, t0_us),
+        setpoints=setpoints,
         damage=LogDamage(
+            undecodable=malformed,
             truncated_tail_bytes=tail,
+            timestamp_jumps=topics.timestamp_outliers,
             dropouts=len(dropouts),
             dropout_s=sum(d.duration for d in dropouts) * 1e-3,
-            corrupt=bool(ulog.file_corruption),
+            corrupt=bool(ulog.file_corruption) or malformed > 0,
         ),
     )
 

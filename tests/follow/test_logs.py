@@ -13,6 +13,7 @@ import pytest
 from pymavlink import mavutil
 
 from follow.logs import FlightLog, LogError, read_flight_log, read_tlog, read_ulog
+from follow.logs.ulog import timestamp_outliers
 
 COPTER = "ardupilot_sitl_copter_guided_gesture.tlog"
 QUADPLANE = "ardupilot_sitl_quadplane_vtol.tlog"
@@ -192,6 +193,40 @@ def test_truncated_ulog_counts_the_tail(tlog_dir: Path, tmp_path: Path) -> None:
     head = tmp_path / "head.ulg"
     head.write_bytes(data[:3000])
     assert read_ulog(head).message_total == 0
+
+
+def test_bit_flipped_ulogs_never_raise_and_keep_the_span(tlog_dir: Path, tmp_path: Path) -> None:
+    original = _load(tlog_dir / PX4_SITL)
+    data = (tlog_dir / PX4_SITL).read_bytes()
+    kept = []
+    for seed in range(6):
+        flipped = bytearray(data)
+        rng = random.Random(seed)
+        for _ in range(50):
+            i = rng.randrange(len(flipped))
+            flipped[i] ^= 1 << rng.randrange(8)
+        path = tmp_path / f"flipped{seed}.ulg"
+        path.write_bytes(bytes(flipped))
+        log = read_ulog(path)  # pyulog has no checksums: what it reads, it keeps
+        assert log.damage.any
+        assert log.duration_s <= original.duration_s + 1.0  # corrupt timestamps set aside
+        kept.append(log.message_total / original.message_total)
+    # A flip in the format definitions can lose a whole topic; most copies keep > 90 %.
+    assert sorted(kept)[len(kept) // 2] > 0.9
+
+
+def test_ulog_timestamp_outliers() -> None:
+    second = 1_000_000
+    t = np.array(
+        [s * second for s in (100, 101, 102)] + [2**63]  # a flipped top bit
+        + [s * second for s in (104, 105)] + [3 * second]  # a sample far in the past
+        + [s * second for s in (107, 108)],
+        dtype=np.uint64,
+    )  # fmt: skip
+    assert (
+        timestamp_outliers(t).tolist() == [False] * 3 + [True] + [False] * 2 + [True] + [False] * 2
+    )
+    assert not timestamp_outliers(np.arange(0, 10**9, 10**6, dtype=np.uint64)).any()
 
 
 def test_clear_errors_for_missing_or_unknown_files(tmp_path: Path) -> None:
