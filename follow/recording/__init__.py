@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from follow.recording.config import RecorderConfig, VideoFormat
 from follow.recording.items import ItemKind, RecordingSink, RecordItem
+from follow.recording.manifest import RecorderStats, StopReason
 from follow.recording.reader import (
     FrameIndexEntry,
     RecordedFrame,
@@ -14,7 +15,7 @@ from follow.recording.reader import (
     RecordingReadError,
     read_recording,
 )
-from follow.recording.recorder import Recorder, RecorderStats, StopReason
+from follow.recording.recorder import Recorder
 from follow.recording.tlog_writer import TlogWriter
 from follow.recording.video import RecordingError
 

@@ -24,7 +24,7 @@ from follow.recording.folder import (
     RESULTS_JSONL,
     VIDEO_DIR,
 )
-from follow.recording.recorder import MANIFEST_JSON, RECORDING_FORMAT
+from follow.recording.manifest import MANIFEST_JSON, RECORDING_FORMAT
 from follow.recording.video import frame_path, segment_name
 
 __all__ = ["FrameIndexEntry", "RecordedFrame", "Recording", "RecordingReadError", "read_recording"]

@@ -12,69 +12,30 @@ the minimum free disk space is reached. ``close()`` flushes and writes
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
-import os
 import queue
 import shutil
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable
 from datetime import datetime, timezone
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
 from follow.recording.config import RecorderConfig
-from follow.recording.folder import (
-    CONFIG_YAML,
-    EVENTS_JSONL,
-    FLIGHT_TLOG,
-    FRAMES_CSV,
-    RESULTS_JSONL,
-    VIDEO_DIR,
-    WEIGHTS_JSON,
-    FlightFolder,
-)
+from follow.recording.folder import FlightFolder
 from follow.recording.items import ItemKind, RecordingSink, RecordItem
+from follow.recording.manifest import MANIFEST_JSON, RecorderStats, StopReason, write_manifest
 from follow.recording.video import RecordingError
 from follow.types import FollowState, Frame, Telemetry, VelocityCommand
 
-__all__ = ["MANIFEST_JSON", "RECORDING_FORMAT", "Recorder", "RecorderStats", "StopReason"]
+__all__ = ["Recorder"]
 
 logger = logging.getLogger(__name__)
 
-MANIFEST_JSON = "recording.json"
-RECORDING_FORMAT = "siamfollow-recording"
 _CLOSE = object()
-
-
-class StopReason:
-    """Why recording stopped before ``close()`` (``recording.json`` ``stop_reason``)."""
-
-    MAX_BYTES = "max_bytes"
-    MIN_FREE_SPACE = "min_free_space"
-    WRITE_ERROR = "write_error"
-    CLOSE_TIMEOUT = "close_timeout"
-
-
-@dataclass(frozen=True)
-class RecorderStats:
-    """Counts by item kind, drops, and why recording stopped (None while it runs)."""
-
-    queued: Mapping[str, int] = field(default_factory=dict)
-    written: Mapping[str, int] = field(default_factory=dict)
-    dropped: Mapping[str, int] = field(default_factory=dict)
-    discarded_after_stop: int = 0
-    stop_reason: str | None = None
-    stop_detail: str | None = None
-
-    @property
-    def dropped_total(self) -> int:
-        """All items dropped because the queue was full."""
-        return int(sum(self.dropped.values()))
 
 
 def _flight_name() -> str:
@@ -381,47 +342,16 @@ class Recorder:
         return self.stats()
 
     def _write_manifest(self, complete: bool) -> None:
-        stats = self.stats()
-        manifest = {
-            "format": RECORDING_FORMAT,
-            "version": 1,
-            "complete": complete,
-            "flight": self.flight_dir.name,
-            "started_unix_s": self._started_unix_s,
-            "closed_unix_s": time.time() if complete else None,
-            "clock_offset_s": self.clock_offset_s,
-            "video": {
-                "format": self.config.video_format.value,
-                "dir": VIDEO_DIR,
-                "segment_duration_s": self.config.segment_duration_s,
-                "fps": self.config.video_fps,
-                "fourcc": self.config.mp4_fourcc,
-            },
-            "files": {
-                "frames": FRAMES_CSV,
-                "results": RESULTS_JSONL,
-                "events": EVENTS_JSONL,
-                "tlog": FLIGHT_TLOG,
-                "config": CONFIG_YAML,
-                "weights": WEIGHTS_JSON,
-            },
-            "bounds": {
-                "max_bytes": self.config.max_bytes,
-                "min_free_bytes": self.config.min_free_bytes,
-            },
-            "bytes_on_disk": self._sink.bytes_on_disk() if complete else 0,
-            "queued": stats.queued,
-            "written": stats.written,
-            "dropped": stats.dropped,
-            "dropped_total": stats.dropped_total,
-            "discarded_after_stop": stats.discarded_after_stop,
-            "stop_reason": stats.stop_reason,
-            "stop_detail": stats.stop_detail,
-        }
-        path = self.flight_dir / MANIFEST_JSON
-        tmp = path.with_suffix(".json.part")
-        tmp.write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
-        os.replace(tmp, path)
+        write_manifest(
+            self.flight_dir / MANIFEST_JSON,
+            config=self.config,
+            flight=self.flight_dir.name,
+            started_unix_s=self._started_unix_s,
+            clock_offset_s=self.clock_offset_s,
+            stats=self.stats(),
+            complete=complete,
+            bytes_on_disk=self._sink.bytes_on_disk() if complete else 0,
+        )
 
     def __enter__(self) -> Recorder:
         return self
