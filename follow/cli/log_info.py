@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from typing import Any
@@ -25,7 +26,9 @@ def _run(args: argparse.Namespace) -> int:
     status = 0
     for path in args.paths:
         try:
-            log = read_flight_log(path)
+            # Parser notices go to stderr so that stdout stays valid JSON.
+            with contextlib.redirect_stdout(sys.stderr):
+                log = read_flight_log(path)
         except LogError as exc:
             print(f"follow log-info: {exc}", file=sys.stderr)
             status = 2

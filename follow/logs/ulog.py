@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 import itertools
 import math
 import struct
@@ -248,9 +246,9 @@ def _vehicle_type(topics: _Topics, ulog: ULog) -> str:
 
 
 def _parse(path: Path) -> Any:
-    # pyulog reports corruption on stdout; keep it out of the caller's output.
-    with contextlib.redirect_stdout(io.StringIO()):
-        return ULog(str(path))
+    # pyulog prints corruption notices on stdout; callers that need a clean stdout
+    # (``follow log-info``) redirect it. No redirect here: it would be process-wide.
+    return ULog(str(path))
 
 
 def read_ulog(path: str | Path) -> FlightLog:
