@@ -319,3 +319,36 @@ def test_sigkill_leaves_all_but_the_last_second_readable(tmp_path: Path) -> None
     assert rec.tlog.damage.bad_crc == 0 and rec.tlog.damage.bad_bytes == 0
     assert rec.tlog.modes_seen == ("OFFBOARD",)
     assert last_index >= 30
+
+
+class FailingSink(GatedSink):
+    """A sink whose disk fails on the third write."""
+
+    def write(self, item: RecordItem) -> None:
+        self.writes_started += 1
+        if self.writes_started == 3:
+            raise OSError(28, "No space left on device")
+        self.written.append(item)
+
+
+def test_write_error_stops_recording_not_the_caller(tmp_path: Path) -> None:
+    recorder = Recorder(RecorderConfig(), tmp_path, sink=FailingSink())
+    results = [recorder.record_event("e", t_s=float(i)) for i in range(5)]
+    assert _wait_for(lambda: recorder.stopped)
+    assert recorder.record_event("later") is False
+    stats = recorder.close()
+    assert stats.stop_reason == StopReason.WRITE_ERROR
+    assert stats.stop_detail is not None and "No space left" in stats.stop_detail
+    assert all(results[:2])
+
+
+def test_reader_skips_a_partly_written_last_line(tmp_path: Path) -> None:
+    with Recorder(RecorderConfig(), tmp_path) as recorder:
+        for i in range(3):
+            recorder.record_event("tick", t_s=float(i), i=i)
+    events = recorder.flight_dir / "events.jsonl"
+    with open(events, "a", encoding="utf-8") as f:
+        f.write('{"t_s": 3.0, "kind": "ti')  # what a kill mid-write leaves
+    rec = read_recording(recorder.flight_dir)
+    assert [e["i"] for e in rec.events] == [0, 1, 2]
+    assert rec.damaged_lines == 1
