@@ -13,15 +13,16 @@ import asyncio
 import contextlib
 import logging
 import math
+import threading
 import time
 from collections.abc import AsyncIterator, Callable
 from types import TracebackType
 from typing import Any
 
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkError
-from mavsdk.asyncio.plugins.action import ActionAsync
-from mavsdk.asyncio.plugins.offboard import OffboardAsync, VelocityBodyYawspeed
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+from mavsdk.plugins.action import Action
+from mavsdk.plugins.offboard import Offboard, VelocityBodyYawspeed
 
 from follow.config import FlightConfig
 from follow.flight_link.errors import (
@@ -96,9 +97,10 @@ class MavsdkFlightLink:
         self._updated = asyncio.Event()
         self._mavsdk: Mavsdk | None = None
         self._system: Any = None
-        self._action: ActionAsync | None = None
-        self._offboard: OffboardAsync | None = None
+        self._action: Action | None = None
+        self._offboard: Offboard | None = None
         self._telemetry: TelemetryAsync | None = None
+        self._emergency_lock = threading.Lock()
         self._tasks: list[asyncio.Task[None]] = []
         self._offboard_active = False
         self.connect_attempts = 0
@@ -166,8 +168,14 @@ class MavsdkFlightLink:
                 f"no autopilot on {cfg.url} after {attempts} attempt(s) "
                 f"of {cfg.connect_timeout_s:g} s"
             )
-        self._action = ActionAsync(self._system)
-        self._offboard = OffboardAsync(self._system)
+        # Action and offboard use MAVSDK's blocking plugins, called in executor threads
+        # here and directly by ``emergency_stop`` (which must work while the event loop
+        # is stuck). One offboard plugin only: each instance streams its own setpoint.
+        # The asyncio System offers no public handle to the system it wraps, hence the
+        # one private attribute.
+        raw_system = self._system._system
+        self._action = Action(raw_system)
+        self._offboard = Offboard(raw_system)
         self._telemetry = TelemetryAsync(self._system)
         self._start_streams()
         if self.require_health:
@@ -193,10 +201,11 @@ class MavsdkFlightLink:
         for task in tasks:
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await task
-        for plugin in (self._action, self._offboard, self._telemetry):
-            if plugin is not None:
-                plugin.destroy()
-        self._action = self._offboard = self._telemetry = None
+        with self._emergency_lock:
+            for plugin in (self._action, self._offboard, self._telemetry):
+                if plugin is not None:
+                    plugin.destroy()
+            self._action = self._offboard = self._telemetry = None
         self._system = None
         mavsdk, self._mavsdk = self._mavsdk, None
         if mavsdk is not None:
@@ -296,10 +305,10 @@ class MavsdkFlightLink:
             raise FlightLinkClosedError("the flight link is not connected")
         return plugin
 
-    async def _action_call(self, name: str, call: Callable[[ActionAsync], Any]) -> None:
+    async def _action_call(self, name: str, call: Callable[[Action], Any]) -> None:
         action = self._require(self._action)
         try:
-            await call(action)
+            await asyncio.get_running_loop().run_in_executor(None, call, action)
         except MavsdkError as exc:
             raise FlightLinkCommandError(name, _result_name(exc), str(exc)) from exc
 
@@ -353,7 +362,9 @@ class MavsdkFlightLink:
         offboard = self._require(self._offboard)
         setpoint = self._setpoint(command)
         try:
-            await offboard.set_velocity_body(setpoint)
+            await asyncio.get_running_loop().run_in_executor(
+                None, offboard.set_velocity_body, setpoint
+            )
         except MavsdkError as exc:
             raise FlightLinkOffboardError("send", _result_name(exc), str(exc)) from exc
 
@@ -362,16 +373,41 @@ class MavsdkFlightLink:
         await self.send(initial)
         offboard = self._require(self._offboard)
         try:
-            await offboard.start()
+            await asyncio.get_running_loop().run_in_executor(None, offboard.start)
         except MavsdkError as exc:
             raise FlightLinkOffboardError("start_offboard", _result_name(exc), str(exc)) from exc
         self._offboard_active = True
+
+    def emergency_stop(self) -> str:
+        """Stop the vehicle from any thread, without the event loop (the dead-man's path).
+
+        Blocking (up to ~2 s per step): sets a zero setpoint, then stops offboard, which
+        makes the autopilot hold; if offboard cannot be stopped, commands Hold directly.
+        Returns what was done (``"offboard_stopped"``, ``"hold"``, ``"not_connected"``);
+        raises ``FlightLinkCommandError`` if the vehicle refused everything.
+        """
+        with self._emergency_lock:
+            offboard, action = self._offboard, self._action
+            if offboard is None or action is None:
+                return "not_connected"
+            self._offboard_active = False
+            try:
+                offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0))
+                offboard.stop()
+                return "offboard_stopped"
+            except MavsdkError as exc:
+                _log.warning("emergency stop: offboard stop failed (%s); commanding Hold", exc)
+            try:
+                action.hold()
+            except MavsdkError as exc:
+                raise FlightLinkCommandError("emergency_hold", _result_name(exc), str(exc)) from exc
+            return "hold"
 
     async def stop_offboard(self) -> None:
         """Stop offboard: MAVSDK stops streaming and commands Hold."""
         offboard = self._require(self._offboard)
         self._offboard_active = False
         try:
-            await offboard.stop()
+            await asyncio.get_running_loop().run_in_executor(None, offboard.stop)
         except MavsdkError as exc:
             raise FlightLinkOffboardError("stop_offboard", _result_name(exc), str(exc)) from exc

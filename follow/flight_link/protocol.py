@@ -63,6 +63,10 @@ class FlightLink(Protocol):
         """Leave offboard; the autopilot holds."""
         ...
 
+    def emergency_stop(self) -> str:
+        """Zero setpoint then Hold, blocking, from any thread (works with the loop stuck)."""
+        ...
+
     def telemetry(self) -> Telemetry:
         """The latest telemetry snapshot (``t_s`` = monotonic time of its last update)."""
         ...

@@ -18,6 +18,7 @@ from follow.mqtt.commands import (
 )
 from follow.mqtt.errors import MqttLinkError
 from follow.mqtt.link import LinkStats, MqttLink, SetValidator
+from follow.mqtt.preview import encode_preview
 from follow.mqtt.settings import MqttSettings, backoff_delay_s
 from follow.mqtt.topics import COMMAND_NAMES, Topics
 
@@ -40,5 +41,6 @@ __all__ = [
     "SetValidator",
     "Topics",
     "backoff_delay_s",
+    "encode_preview",
     "parse_command",
 ]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import math
 import socket
+import threading
 import time
 
 import pytest
@@ -93,13 +94,13 @@ def test_connect_arm_takeoff_offboard_stop_and_destroy() -> None:
     assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1
 
 
-def test_telemetry_goes_stale_when_the_vehicle_stops() -> None:
+def test_telemetry_goes_stale_when_the_vehicle_stops_and_recovers() -> None:
     port = _free_udp_port()
-    vehicle = SimVehicle(api_port=port, config=AutopilotConfig(boot_health_delay_s=0.2))
+    config = AutopilotConfig(boot_health_delay_s=0.2)
     link = MavsdkFlightLink(_config(port), require_health=False)
 
     async def scenario() -> None:
-        with vehicle:
+        with SimVehicle(api_port=port, config=config):
             await link.connect()
             assert await link.wait_telemetry(lambda t: t.t_position_s > 0, 10.0)
             fresh = link.telemetry()
@@ -110,6 +111,11 @@ def test_telemetry_goes_stale_when_the_vehicle_stops() -> None:
         stale = link.telemetry()
         assert stale.t_s < stopped_s + 0.2
         assert time.monotonic() - stale.t_s > 1.0
+        # A vehicle on the same port again: the same link picks it up.
+        with SimVehicle(api_port=port, config=config):
+            assert await link.wait_telemetry(
+                lambda t: t.connected and time.monotonic() - t.t_s < 0.5, 10.0
+            )
         await link.close()
 
     asyncio.run(scenario())
@@ -139,3 +145,40 @@ async def _until(predicate: object, timeout_s: float) -> bool:
             return False
         await asyncio.sleep(0.01)
     return True
+
+
+def test_emergency_stop_works_while_the_event_loop_is_blocked() -> None:
+    port = _free_udp_port()
+    vehicle = SimVehicle(api_port=port, config=AutopilotConfig(boot_health_delay_s=0.5))
+    link = MavsdkFlightLink(_config(port))
+    outcome: dict[str, object] = {}
+
+    def watchdog() -> None:  # what a dead-man's switch thread would do
+        outcome["t_s"] = time.monotonic()
+        outcome["result"] = link.emergency_stop()
+
+    async def scenario() -> None:
+        async with link:
+            await link.arm()
+            await link.takeoff(3.0)
+            assert await link.wait_telemetry(lambda t: t.in_air and t.height_m > 2.5, 60.0)
+            await link.start_offboard(VelocityCommand(forward_m_s=2.0))
+            assert vehicle.wait_for(lambda v: v.mode is FlightMode.OFFBOARD, 5.0) is not None
+            thread = threading.Timer(0.3, watchdog)
+            thread.start()
+            time.sleep(1.5)  # the event loop is stuck: only the watchdog thread can act
+            thread.join(10.0)
+            assert outcome["result"] == "offboard_stopped"
+            assert not link.offboard_active
+            held = vehicle.wait_for(lambda v: v.mode is FlightMode.HOLD, 5.0)
+            assert held is not None
+            log = vehicle.setpoint_log()
+            t_stop = float(outcome["t_s"])  # type: ignore[arg-type]
+            after = [r for r in log if r.t_monotonic_s > t_stop + 0.5]
+            assert all(r.vx == 0.0 for r in after)  # nothing but zero once stopped
+            zero = [r for r in log if r.t_monotonic_s > t_stop and r.vx == 0.0]
+            assert zero and zero[0].t_monotonic_s - t_stop < 0.5
+
+    with vehicle:
+        asyncio.run(scenario())
+    assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1

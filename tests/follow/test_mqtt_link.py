@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import os
 import socket
@@ -350,3 +351,45 @@ def test_backoff_grows_with_jitter_and_caps() -> None:
         base = min(8.0, 0.5 * 2**n)
         assert all(base * 0.5 <= d <= base for d in samples)
         assert max(samples) - min(samples) > 0.1 * base  # jittered, not constant
+
+
+def test_encode_preview_scales_and_draws_the_box() -> None:
+    import cv2
+    import numpy as np
+
+    from follow.mqtt import encode_preview
+
+    image = np.full((480, 640, 3), 40, np.uint8)
+    jpeg = encode_preview(image, (320.0, 240.0, 160.0, 120.0), width_px=320, jpeg_quality=80)
+    assert jpeg[:2] == b"\xff\xd8"
+    small = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+    assert small.shape == (240, 320, 3)
+    assert small[120, 200, 1] > 200 and small[120, 200, 2] < 100  # left edge, green
+    assert abs(int(small[60, 60, 1]) - 40) < 10  # background untouched
+    plain = cv2.imdecode(np.frombuffer(encode_preview(image), np.uint8), cv2.IMREAD_COLOR)
+    assert abs(int(plain[120, 200, 1]) - 40) < 10
+
+
+def test_state_publisher_runs_at_its_rate(mosquitto: MosquittoBroker) -> None:
+    async def scenario() -> None:
+        ticks = 0
+
+        def state() -> dict[str, Any]:
+            nonlocal ticks
+            ticks += 1
+            return {"state": "IDLE", "tick": ticks}
+
+        async with (
+            _operator(mosquitto) as op,
+            MqttLink(_settings(mosquitto, state_hz=10.0)) as link,
+        ):
+            assert await link.wait_connected(TIMEOUT_S)
+            await op.subscribe(link.topics.state)
+            task = asyncio.create_task(link.run_state_publisher(state))
+            seen = [(await _next_json(op, link.topics.state))["tick"] for _ in range(4)]
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+            assert seen == sorted(seen) and len(set(seen)) == 4
+
+    asyncio.run(scenario())
