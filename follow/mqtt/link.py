@@ -151,6 +151,16 @@ class MqttLink:
             return False
         return True
 
+    # ---- clocks ------------------------------------------------------------------
+
+    def frame_ts_of(self, t_monotonic_s: float) -> float:
+        """A frame's capture time (monotonic) as a ``frame_ts`` on the link's clock."""
+        return self._clock_s() - (time.monotonic() - t_monotonic_s)
+
+    def monotonic_of(self, frame_ts: float) -> float:
+        """A ``frame_ts`` from an operator back on the monotonic clock."""
+        return time.monotonic() - (self._clock_s() - frame_ts)
+
     # ---- commands and replies --------------------------------------------------
 
     async def next_command(self, timeout_s: float | None = None) -> Command | None:
@@ -195,7 +205,11 @@ class MqttLink:
     async def publish_preview(
         self, jpeg: bytes, frame_ts: float, width_px: int, height_px: int
     ) -> bool:
-        """Publish a preview JPEG unless one went out less than ``1/preview_hz`` ago."""
+        """Publish a preview JPEG unless one went out less than ``1/preview_hz`` ago.
+
+        ``frame_ts`` is on the link's clock (see ``frame_ts_of``): operators send it back
+        in ``cmd/select`` and the staleness check compares it with that clock.
+        """
         if self.settings.preview_hz <= 0:
             return False
         now = time.monotonic()

@@ -182,3 +182,23 @@ def test_emergency_stop_works_while_the_event_loop_is_blocked() -> None:
     with vehicle:
         asyncio.run(scenario())
     assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1
+
+
+def test_refused_action_becomes_our_error_with_the_cause() -> None:
+    from mavsdk.plugins.action import ActionError
+
+    from follow.flight_link import FlightLinkCommandError
+
+    port = _free_udp_port()
+    link = MavsdkFlightLink(_config(port))
+
+    async def scenario() -> None:
+        async with link:
+            with pytest.raises(FlightLinkCommandError) as info:
+                await link.takeoff(3.0)  # not armed: PX4 denies it
+            assert info.value.action == "takeoff" and info.value.result == "COMMAND_DENIED"
+            assert isinstance(info.value.__cause__, ActionError)
+
+    with SimVehicle(api_port=port, config=AutopilotConfig(boot_health_delay_s=0.2)):
+        asyncio.run(scenario())
+    assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1

@@ -393,3 +393,16 @@ def test_state_publisher_runs_at_its_rate(mosquitto: MosquittoBroker) -> None:
             assert seen == sorted(seen) and len(set(seen)) == 4
 
     asyncio.run(scenario())
+
+
+def test_frame_ts_round_trip_between_clocks() -> None:
+    import time
+
+    async def scenario() -> None:
+        link = MqttLink(MqttSettings(), clock_s=lambda: 5000.0 + time.monotonic())
+        t = time.monotonic() - 0.25
+        frame_ts = link.frame_ts_of(t)
+        assert abs(frame_ts - (5000.0 + t)) < 0.01
+        assert abs(link.monotonic_of(frame_ts) - t) < 0.01
+
+    asyncio.run(scenario())
