@@ -273,3 +273,78 @@ def test_pose_from_telemetry_and_factory(tmp_path: Path) -> None:
     assert isinstance(make_source(FolderSourceConfig(path=tmp_path)), FolderSource)
     with pytest.raises(Exception, match="scenario"):
         make_source(SimSourceConfig())
+
+
+class _UdpTsSender:
+    """Streams an MPEG-TS file over UDP to 127.0.0.1:port in a loop, paced (a UDP camera)."""
+
+    def __init__(self, data: bytes, port: int, seconds_per_loop: float) -> None:
+        self.data, self.port = data, port
+        self.chunk_delay_s = 1316 / (len(data) / seconds_per_loop)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(5.0)
+
+    def _run(self) -> None:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+            while not self._stop.is_set():
+                for offset in range(0, len(self.data), 1316):  # 7 TS packets per datagram
+                    if self._stop.wait(self.chunk_delay_s):
+                        return
+                    tx.sendto(self.data[offset : offset + 1316], ("127.0.0.1", self.port))
+
+
+def _wait(predicate: Any, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.02)
+    return True
+
+
+@pytest.mark.integration
+def test_opencv_udp_stream_stall_detected_and_reopened(tmp_path: Path) -> None:
+    clip = tmp_path / "clip.ts"
+    writer = cv2.VideoWriter(
+        str(clip), cv2.CAP_FFMPEG, cv2.VideoWriter_fourcc(*"mp4v"), 25, (160, 120)
+    )
+    assert writer.isOpened()
+    for i in range(50):
+        writer.write(np.full((120, 160, 3), (i * 5) % 250, np.uint8))
+    writer.release()
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = int(s.getsockname()[1])
+    sender = _UdpTsSender(clip.read_bytes(), port, seconds_per_loop=2.0)
+    config = OpenCVSourceConfig(
+        uri=f"udp://127.0.0.1:{port}",
+        backend="ffmpeg",
+        stall_timeout_s=0.5,
+        reopen_backoff_s=0.1,
+    )
+    sender.start()
+    try:
+        with OpenCVSource(config) as source:
+            assert _wait(lambda: source.frames_captured >= 10, 20.0)
+            frame = source.latest()
+            assert frame is not None and frame.image_bgr.shape == (120, 160, 3)
+            assert not source.stalled(time.monotonic())
+            sender.stop()  # the camera goes quiet
+            assert _wait(lambda: source.stalled(time.monotonic()), 10.0)
+            assert _wait(lambda: source.reopens >= 1, 10.0)
+            count = source.frames_captured
+            sender.start()  # and comes back: the reopened capture delivers again
+            assert _wait(lambda: source.frames_captured >= count + 10, 30.0)
+            assert not source.stalled(time.monotonic())
+    finally:
+        sender.stop()
