@@ -178,14 +178,19 @@ class MavsdkFlightLink:
         self._offboard = Offboard(raw_system)
         self._telemetry = TelemetryAsync(self._system)
         self._start_streams()
-        if self.require_health:
+        if not self.require_health:
+            return
+        try:
             healthy = await self.wait_telemetry(lambda t: t.health_ok, cfg.health_timeout_s)
-            if not healthy:
-                await self.close()
-                raise FlightLinkHealthError(
-                    f"autopilot on {cfg.url} not healthy (position, home) "
-                    f"within {cfg.health_timeout_s:g} s"
-                )
+        except BaseException:  # cancelled while waiting: release everything
+            await self.close()
+            raise
+        if not healthy:
+            await self.close()
+            raise FlightLinkHealthError(
+                f"autopilot on {cfg.url} not healthy (position, home) "
+                f"within {cfg.health_timeout_s:g} s"
+            )
 
     async def close(self) -> None:
         """Stop offboard if we left it on, end the streams, destroy the ``Mavsdk`` instance."""

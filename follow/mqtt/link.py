@@ -273,6 +273,8 @@ class MqttLink:
                         await self._handle(message)
             except aiomqtt.MqttError as exc:
                 _log.warning("MQTT %s:%d: %s", self.settings.host, self.settings.port, exc)
+            except Exception:  # a bug must not end the link for good: log, back off, retry
+                _log.exception("MQTT link failed unexpectedly; reconnecting")
             finally:
                 self._client = None
                 self._set_connected(False)
@@ -293,7 +295,10 @@ class MqttLink:
             self._disconnected.set()
         _log.info("MQTT link %s", "connected" if up else "disconnected")
         if self._on_connection_change is not None:
-            self._on_connection_change(up)
+            try:
+                self._on_connection_change(up)
+            except Exception:  # the app's callback must not break the link
+                _log.exception("connection-change callback failed")
 
     async def _handle(self, message: aiomqtt.Message) -> None:
         suffix = self.topics.command_suffix(str(message.topic))
@@ -313,7 +318,11 @@ class MqttLink:
             frame_size_px=frame_size,
         )
         if isinstance(result, SetCommand) and self._validate_set is not None:
-            reason = self._validate_set(result.as_dict())
+            try:
+                reason = self._validate_set(result.as_dict())
+            except Exception as exc:  # the app's callback: refuse the command, keep going
+                _log.exception("set validator failed")
+                reason = f"parameters could not be checked: {exc}"
             if reason is not None:
                 result = CommandError(
                     CommandErrorKind.REJECTED_PARAM, reason, result.name, result.request_id

@@ -98,7 +98,11 @@ class SimCameraSource:
         self.close()
 
     def start(self) -> None:
-        """Build the renderer (if not given) and start the render thread."""
+        """Build the renderer (if not given) and start the render thread.
+
+        Building ``SimCamera`` takes seconds (its ground texture): from asyncio code, call
+        this (or enter the context) through ``asyncio.to_thread``.
+        """
         if self._thread is not None:
             return
         if self._renderer is None:

@@ -166,6 +166,8 @@ def test_oversized_and_retained_at_subscribe(mosquitto: MosquittoBroker) -> None
 def test_set_validator_rejects_by_name_and_bound(mosquitto: MosquittoBroker) -> None:
     def validate(params: dict[str, Any]) -> str | None:
         for name, value in params.items():
+            if name == "crash.me":
+                raise KeyError(name)
             if name != "follow.distance_m":
                 return f"unknown parameter {name}"
             if not 2.0 <= value <= 30.0:
@@ -189,6 +191,11 @@ def test_set_validator_rejects_by_name_and_bound(mosquitto: MosquittoBroker) -> 
                 assert reply["request_id"] == rid and reply["status"] == "rejected"
                 assert reason in reply["reason"]
             assert link.pending_commands() == 0
+            await op.publish(
+                topic, json.dumps({"v": 1, "request_id": "boom", "params": {"crash.me": 1}})
+            )
+            reply = await _next_json(op, link.topics.reply)
+            assert reply["request_id"] == "boom" and "could not be checked" in reply["reason"]
             await op.publish(
                 topic, json.dumps({"v": 1, "request_id": "c", "params": {"follow.distance_m": 9}})
             )
