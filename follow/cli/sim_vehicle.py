@@ -8,6 +8,7 @@ whoever talks to it, and stops cleanly on SIGTERM or SIGINT.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import signal
 import sys
 import threading
@@ -28,6 +29,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--gcs-port", type=int, default=14550, help="ground-station link port (0: none)")
     p.add_argument("--host", default="127.0.0.1", help="address the links send to")
     p.add_argument("--scenario", help="scenario YAML: start pose, takeoff altitude, wind, seed")
+    p.add_argument(
+        "--home",
+        metavar="LAT,LON,ALT",
+        help="latitude and longitude (deg) and altitude AMSL (m) of the local origin",
+    )
     p.add_argument(
         "--speed-factor", type=float, default=1.0, help="simulated seconds per wall second"
     )
@@ -63,6 +69,17 @@ def _parse_params(items: list[str]) -> dict[str, float]:
     return params
 
 
+def _parse_home(text: str | None) -> tuple[float, float, float] | None:
+    if text is None:
+        return None
+    parts = text.split(",")
+    try:
+        lat, lon, alt = (float(p) for p in parts)
+    except ValueError as exc:
+        raise ValueError(f"--home {text!r}: expected LAT,LON,ALT in degrees and metres") from exc
+    return lat, lon, alt
+
+
 def _error(message: str) -> int:
     print(f"follow sim-vehicle: error: {message}", file=sys.stderr)
     return 2
@@ -80,6 +97,11 @@ def _run(args: argparse.Namespace) -> int:
     try:
         params = _parse_params(args.param)
         config = AutopilotConfig(speed_factor=args.speed_factor)
+        home = _parse_home(args.home)
+        if home is not None:
+            config = dataclasses.replace(
+                config, home_lat_deg=home[0], home_lon_deg=home[1], home_alt_amsl_m=home[2]
+            )
         dynamics = DynamicsConfig.ideal() if args.ideal else DynamicsConfig()
         common: dict[str, Any] = {
             "api_port": args.api_port,

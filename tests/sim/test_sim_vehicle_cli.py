@@ -147,6 +147,8 @@ def test_bad_arguments_exit_2_and_name_the_problem(tmp_path: Path) -> None:
         (["--param", "NO_SUCH_PARAM=1"], "NO_SUCH_PARAM"),
         (["--param", "COM_OF_LOSS_T"], "NAME=VALUE"),
         (["--api-port", "70000"], "api-port"),
+        (["--home", "47.1,8.5"], "LAT,LON,ALT"),
+        (["--home", "95,8.5,400"], "home_lat_deg"),
     ):
         done = subprocess.run(
             [sys.executable, "-m", "follow", "sim-vehicle", "--gcs-port", "0", *args],
