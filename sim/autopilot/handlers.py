@@ -147,6 +147,7 @@ class MessageHandler:
         except (ValueError, OverflowError) as exc:
             _LOG.warning("command %d with bad parameters %s: %s", command, p, exc)
             result, follow_up = MavResult.DENIED, None
+        _LOG.debug("%s command %d %s -> %s", link.name, command, p, result.name)
         link.send(
             mavlink.MAVLink_command_ack_message(
                 command, int(result), 0, 0, msg.get_srcSystem(), msg.get_srcComponent()

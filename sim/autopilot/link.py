@@ -27,7 +27,7 @@ def _bind_host(remote_host: str) -> str:
 
 
 class MavlinkUdpLink:
-    """A UDP socket with a MAVLink encoder (system 1, component 1) and a parser."""
+    """A UDP socket with a MAVLink encoder (system 1, component 1) and a decoder."""
 
     def __init__(self, name: str, remote_host: str, remote_port: int) -> None:
         self.name = name
@@ -38,8 +38,6 @@ class MavlinkUdpLink:
         self._default_remote = self._remote
         self._send_lock = threading.Lock()
         self._encoder = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-        self._parser = mavlink.MAVLink(None)
-        self._parser.robust_parsing = True
         self.sent_count = 0
         self.send_errors = 0
         self.received_count = 0
@@ -87,8 +85,12 @@ class MavlinkUdpLink:
                 # ECONNREFUSED from an earlier send to a closed port: nothing to read.
                 return messages
             self._remote = (addr[0], int(addr[1]))
+            # Each datagram is parsed on its own (a fresh parser costs ~5 us), so a
+            # truncated or corrupt datagram cannot swallow the messages of the next one.
+            parser = mavlink.MAVLink(None)
+            parser.robust_parsing = True
             try:
-                decoded = self._parser.parse_buffer(data) or []
+                decoded = parser.parse_buffer(data) or []
             except mavlink.MAVError:
                 self.bad_datagrams += 1
                 continue
