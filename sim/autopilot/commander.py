@@ -162,6 +162,7 @@ class Commander:
         s = self.vehicle.state()
         self._takeoff_point = (s.north_m, s.east_m, self.home_ned_m[2] - alt)
         self._hold_yaw_rad = s.yaw_rad
+        self._offboard_failsafe = False
         self._set_mode(Px4Mode.TAKEOFF)
         self.landed_state = LandedState.TAKEOFF
         return MavResult.ACCEPTED
@@ -170,6 +171,7 @@ class Commander:
         """MAV_CMD_NAV_LAND at the current position."""
         if not self.armed:
             return MavResult.DENIED
+        self._offboard_failsafe = False
         self._set_mode(Px4Mode.LAND)
         return MavResult.ACCEPTED
 

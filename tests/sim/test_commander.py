@@ -147,6 +147,12 @@ def test_resumed_setpoints_return_to_offboard_unless_a_mode_was_commanded() -> N
     assert c.set_mode(Px4Mode.HOLD) is MavResult.ACCEPTED  # the pilot takes over
     _run(c, 0.1, sp)
     assert c.mode is Px4Mode.HOLD
+    assert c.set_mode(Px4Mode.OFFBOARD) is MavResult.ACCEPTED
+    _run(c, 1.5)
+    assert c.mode is Px4Mode.HOLD  # lost again
+    assert c.land() is MavResult.ACCEPTED  # so is a land command
+    _run(c, 0.1, sp)
+    assert c.mode is Px4Mode.LAND
 
 
 def test_mode_is_reported_late() -> None:
