@@ -203,6 +203,16 @@ class MulticopterState:
         """Height above the ground plane."""
         return -self.down_m
 
+    @property
+    def armed(self) -> bool:
+        """Motors running (the autopilot's armed state)."""
+        return self.motors_on
+
+    @property
+    def landed(self) -> bool:
+        """Resting on the ground (the commander adds the land-detector delay)."""
+        return self.on_ground
+
 
 def _clip(value: float, limit: float) -> float:
     return max(-limit, min(limit, value))
