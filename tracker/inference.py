@@ -1,10 +1,11 @@
 """Preparing a SiamAPN model for inference at a given precision and device.
 
 The tracker always works on its own copy of the model. ``fp32`` keeps the network as it
-is (eval mode, channels-last layout, which is a pure memory-layout change). ``bf16``/``fp16`` run on a private copy with every BatchNorm folded
-into the conv before it, cast to the reduced dtype, in channels-last layout (the layout
-oneDNN's bf16 AMX kernels are fastest in). GroupNorm and the correlations run in the
-same dtype; scores and boxes are decoded in float64 from the float outputs.
+is (eval mode, channels-last layout, which is a pure memory-layout change). ``bf16`` and
+``fp16`` fold every BatchNorm into the conv before it and cast the network to the reduced
+dtype, in channels-last layout (the layout oneDNN's bf16 AMX kernels are fastest in).
+GroupNorm and the correlations run in the same dtype; scores and boxes are decoded in
+float64 from the float outputs.
 """
 
 from __future__ import annotations
@@ -66,9 +67,9 @@ class InferenceModel:
         self.dtype = _DTYPES[precision]
         net = copy.deepcopy(model).eval()
         if precision != "fp32":
-            net = fold_batchnorm(net)
+            fold_batchnorm(net)
         net = net.to(device=device, dtype=self.dtype)
-        self.net: SiamAPN = net.to(memory_format=torch.channels_last)
+        self.net: SiamAPN = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
 
     def to_input(self, crop: torch.Tensor) -> torch.Tensor:
         """Move a float32 1x3xHxW crop to the device, dtype and layout of the network."""

@@ -120,12 +120,16 @@ class SiamAPNTracker:
         outputs, scale_z = self.head_outputs(frame_bgr)
         state = self._state
         assert state is not None
-        maps = [
+        cls1, cls2, cls3, loc, shape = (
             t[0].float().cpu().numpy()
             for t in (outputs.cls1, outputs.cls2, outputs.cls3, outputs.loc, outputs.shape)
-        ]
+        )
         decision = decide_step(
-            *maps,
+            cls1,
+            cls2,
+            cls3,
+            loc,
+            shape,
             centre_xy=state.centre_xy,
             size_wh=state.size_wh,
             scale_z=scale_z,

@@ -73,7 +73,7 @@ def write_demo_clip(path: Path, n_frames: int = 60, size_wh: tuple[int, int] = (
     background = cv2.resize(coarse, (width, height), interpolation=cv2.INTER_CUBIC)
     patch = rng.integers(0, 256, (40, 48, 3), dtype=np.uint8)
     path.parent.mkdir(parents=True, exist_ok=True)
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 15.0, (width, height))
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), 15.0, (width, height))
     if not writer.isOpened():
         raise TrackCliError(f"{path}: cannot open an MP4 writer")
     try:
@@ -129,7 +129,7 @@ def _draw(frame: np.ndarray, box: tuple[float, ...], score: float, lost: bool) -
     import cv2
 
     out = frame.copy()
-    x, y, w, h = (int(round(v)) for v in box)
+    x, y, w, h = (round(v) for v in box)
     colour = (0, 0, 255) if lost else (0, 255, 0)
     cv2.rectangle(out, (x, y), (x + w, y + h), colour, 2)
     label = "init" if np.isnan(score) else f"{score:.3f}{' LOST' if lost else ''}"
@@ -200,7 +200,7 @@ def run_track(args: argparse.Namespace) -> Path:
             )
             if writer is None:
                 height, width = frame.shape[:2]
-                fourcc = cv2.VideoWriter_fourcc(*"mp4v")
+                fourcc = cv2.VideoWriter.fourcc(*"mp4v")
                 writer = cv2.VideoWriter(str(out_dir / "track.mp4"), fourcc, fps, (width, height))
                 if not writer.isOpened():
                     raise TrackCliError(f"{out_dir / 'track.mp4'}: cannot open an MP4 writer")

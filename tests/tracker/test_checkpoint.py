@@ -62,7 +62,7 @@ def test_training_snapshot_with_numpy_scalars_loads_without_arbitrary_code(tmp_p
     torch.save(
         {"epoch": 37, "state_dict": model.state_dict(), "optimizer": optimizer.state_dict()}, path
     )
-    with pytest.raises(Exception, match="(?i)weights_only|unsupported global"):
+    with pytest.raises(Exception, match=r"(?i)weights_only|unsupported global"):
         torch.load(path, weights_only=True)
     loaded = load_siamapn(path)
     assert torch.equal(loaded.new.add.weight, model.new.add.weight)
@@ -76,7 +76,7 @@ class _Evil:
 def test_arbitrary_objects_are_refused(tmp_path) -> None:
     path = tmp_path / "evil.pth"
     torch.save({"state_dict": {}, "payload": _Evil()}, path)
-    with pytest.raises(CheckpointError, match="evil.pth"):
+    with pytest.raises(CheckpointError, match=r"evil\.pth"):
         load_checkpoint_file(path)
 
 
@@ -130,9 +130,9 @@ def test_own_format_with_wrong_arch_is_refused(tmp_path) -> None:
 
 
 def test_missing_and_corrupt_files_name_the_file(tmp_path) -> None:
-    with pytest.raises(CheckpointError, match="nope.pth"):
+    with pytest.raises(CheckpointError, match=r"nope\.pth"):
         load_siamapn(tmp_path / "nope.pth")
     bad = tmp_path / "bad.pth"
     bad.write_bytes(b"not a checkpoint")
-    with pytest.raises(CheckpointError, match="bad.pth"):
+    with pytest.raises(CheckpointError, match=r"bad\.pth"):
         load_siamapn(bad)

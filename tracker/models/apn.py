@@ -38,7 +38,8 @@ class APN(nn.Module):
         for m in self.modules():
             if isinstance(m, nn.Conv2d):
                 nn.init.normal_(m.weight, std=0.01)
-                nn.init.zeros_(m.bias)
+                if m.bias is not None:
+                    nn.init.zeros_(m.bias)
 
     def template_kernel(self, z4: torch.Tensor) -> torch.Tensor:
         """Template-side conv (``conv2``) on the template layer-4 map: 384x8x8 -> 384x6x6."""

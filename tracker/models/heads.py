@@ -47,7 +47,8 @@ class ClsAndLoc(nn.Module):
         for m in self.modules():
             if isinstance(m, nn.Conv2d):
                 nn.init.normal_(m.weight, std=0.01)
-                nn.init.zeros_(m.bias)
+                if m.bias is not None:
+                    nn.init.zeros_(m.bias)
 
     def template_kernel(self, z5: torch.Tensor) -> torch.Tensor:
         """Template-side conv (``conv2``) on the template layer-5 map: 256x6x6 -> 256x4x4."""

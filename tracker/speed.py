@@ -1,0 +1,200 @@
+"""Speed measurement of the SiamAPN tracker (used by ``bench/tracker_speed.py``).
+
+Modes are timed round-robin (one update of each mode per round) so that they see the same
+machine load; the figures are medians and ratios from the same run.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from tracker.config import TrackerConfig
+from tracker.crop import get_subwindow
+from tracker.models import SiamAPN, build_siamapn
+from tracker.postprocess import decide_step, hanning_window
+from tracker.siamapn_tracker import SiamAPNTracker
+
+__all__ = [
+    "ModeTiming",
+    "OfficialProcedureTracker",
+    "count_macs",
+    "matmul_peak_gflops",
+    "time_modes",
+    "untrained_with_valid_anchors",
+]
+
+
+def untrained_with_valid_anchors(seed: int = 0) -> SiamAPN:
+    """Random SiamAPN rescaled so that ``D`` is positive (anchors ~63 px) and ``loc`` small.
+
+    Untrained weights give arbitrary (often negative) anchor sizes; this makes boxes and
+    the tracker's arithmetic look like those of a trained model for speed and agreement
+    measurements. It is not a tracker of anything.
+    """
+    with torch.random.fork_rng():
+        torch.manual_seed(seed)
+        model = build_siamapn().eval()
+        with torch.no_grad():
+            z = torch.rand(1, 3, 127, 127) * 255
+            x = torch.rand(1, 3, 287, 287) * 255
+            out = model.track(x, model.template(z))
+            shape_head, loc_head = model.grader.conv_shape[3], model.new.convloc[6]
+            assert isinstance(shape_head, nn.Conv2d) and isinstance(loc_head, nn.Conv2d)
+            shape_head.weight.mul_(0.03 / float(out.shape.std()))
+            assert shape_head.bias is not None
+            shape_head.bias.fill_(0.22)
+            loc_head.weight.mul_(0.15 / float(out.loc.std()))
+    return model
+
+
+def count_macs(model: SiamAPN, exemplar_px: int = 127, instance_px: int = 287) -> dict[str, float]:
+    """Multiply-accumulates (in GMAC) of convs and correlations, by forward hooks.
+
+    Returns ``per_frame`` (template convs cached), ``per_frame_official`` (recomputed) and
+    ``template`` (backbone on the exemplar, once per target).
+    """
+    total = [0]
+
+    def hook(module: nn.Module, inputs: tuple[torch.Tensor, ...], output: torch.Tensor) -> None:
+        if isinstance(module, nn.ConvTranspose2d):
+            k = module.kernel_size[0] * module.kernel_size[1]
+            total[0] += inputs[0].numel() * module.out_channels * k // module.groups
+        elif isinstance(module, nn.Conv2d):
+            k = module.kernel_size[0] * module.kernel_size[1]
+            total[0] += output.numel() * module.in_channels * k // module.groups
+
+    handles = [m.register_forward_hook(hook) for m in model.modules()]
+    try:
+        with torch.inference_mode():
+            z = torch.zeros(1, 3, exemplar_px, exemplar_px)
+            x = torch.zeros(1, 3, instance_px, instance_px)
+            model.backbone(z)
+            template_macs = total[0]
+            total[0] = 0
+            template = model.template(z)
+            kernels = total[0] - template_macs
+            total[0] = 0
+            out = model.track(x, template)
+            frame = total[0]
+    finally:
+        for h in handles:
+            h.remove()
+    size = out.shape.shape[-1] ** 2
+    xcorr = size * (
+        template.apn_kernel.shape[1] * template.apn_kernel.shape[-1] ** 2
+        + template.head_kernel.shape[1] * template.head_kernel.shape[-1] ** 2
+    )
+    return {
+        "per_frame": (frame + xcorr) / 1e9,
+        "per_frame_official": (frame + xcorr + kernels) / 1e9,
+        "template": template_macs / 1e9,
+    }
+
+
+def matmul_peak_gflops(
+    dtype: torch.dtype, device: torch.device, n: int = 2048, repeats: int = 7
+) -> float:
+    """Median GFLOP/s of an n x n x n matmul in ``dtype`` on ``device``."""
+    a = torch.randn(n, n, device=device).to(dtype)
+    b = torch.randn(n, n, device=device).to(dtype)
+    times = []
+    with torch.inference_mode():
+        for i in range(repeats + 2):
+            if device.type == "cuda":
+                torch.cuda.synchronize(device)
+            t0 = time.perf_counter()
+            torch.mm(a, b)
+            if device.type == "cuda":
+                torch.cuda.synchronize(device)
+            if i >= 2:
+                times.append(time.perf_counter() - t0)
+    return 2.0 * n**3 / statistics.median(times) / 1e9
+
+
+class OfficialProcedureTracker:
+    """The official per-frame procedure as shipped: fp32, autograd on, template convs
+    (``grader.conv2``, ``new.conv2``) recomputed every frame. For timing comparisons."""
+
+    def __init__(self, model: SiamAPN, config: TrackerConfig | None = None) -> None:
+        self.model = model.eval()
+        self.config = config or TrackerConfig()
+        self.window = hanning_window(self.config.score_size)
+        self.centre = (0.0, 0.0)
+        self.size = (1.0, 1.0)
+        self.mean = np.zeros(3)
+        self.z4 = self.z5 = torch.empty(0)
+
+    def _side(self) -> float:
+        w, h = self.size
+        c = self.config.context_amount * (w + h)
+        return math.sqrt((w + c) * (h + c))
+
+    def init(self, frame: np.ndarray, box: tuple[float, float, float, float]) -> None:
+        """First frame: store the state and the backbone's template maps."""
+        x, y, w, h = box
+        self.centre, self.size = (x + (w - 1) / 2, y + (h - 1) / 2), (w, h)
+        self.mean = frame.reshape(-1, 3).mean(axis=0)
+        crop = get_subwindow(frame, self.centre, 127, round(self._side()), self.mean)
+        self.z4, self.z5 = self.model.backbone(torch.from_numpy(crop))
+
+    def update(self, frame: np.ndarray) -> tuple[float, float, float, float]:
+        """One frame; returns the box x, y, w, h (clipping as the official tracker)."""
+        m, cfg = self.model, self.config
+        sz = self._side()
+        scale_z = cfg.exemplar_size_px / sz
+        side = round(sz * cfg.instance_size_px / cfg.exemplar_size_px)
+        x = torch.from_numpy(
+            get_subwindow(frame, self.centre, cfg.instance_size_px, side, self.mean)
+        )
+        x4, x5 = m.backbone(x)
+        shape, corr = m.grader(x4, m.grader.conv2(self.z4))
+        cls1, cls2, cls3, loc = m.new(x5, m.new.conv2(self.z5), corr)
+        c1, c2, c3, dl, ds = (t[0].detach().numpy() for t in (cls1, cls2, cls3, loc, shape))
+        d = decide_step(c1, c2, c3, dl, ds, self.centre, self.size, scale_z, cfg, self.window)
+        height, width = frame.shape[:2]
+        self.centre = (min(max(d.centre_xy[0], 0), width), min(max(d.centre_xy[1], 0), height))
+        self.size = (max(10, min(d.size_wh[0], width)), max(10, min(d.size_wh[1], height)))
+        return (self.centre[0] - self.size[0] / 2, self.centre[1] - self.size[1] / 2, *self.size)
+
+
+@dataclass
+class ModeTiming:
+    """One timed mode: a name, its thread count and a step function; latencies in s."""
+
+    name: str
+    threads: int
+    step: Callable[[], Any]
+    latencies_s: list[float]
+
+
+def time_modes(modes: list[ModeTiming], rounds: int, warmup: int) -> None:
+    """Run every mode's step once per round, ``warmup`` untimed rounds first."""
+    for r in range(warmup + rounds):
+        for mode in modes:
+            torch.set_num_threads(mode.threads)
+            t0 = time.perf_counter()
+            mode.step()
+            dt = time.perf_counter() - t0
+            if r >= warmup:
+                mode.latencies_s.append(dt)
+
+
+def fixed_state_step(tracker: SiamAPNTracker, frame: np.ndarray) -> Callable[[], Any]:
+    """A step that resets the tracker to its first state then updates (fixed crop geometry)."""
+    state = tracker.state
+    assert state is not None
+
+    def step() -> Any:
+        tracker.restore(state)
+        return tracker.update(frame)
+
+    return step
