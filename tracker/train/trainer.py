@@ -94,16 +94,16 @@ class Trainer:
         self.precision = resolve_precision(config.precision, self.device)
         if config.threads > 0:
             torch.set_num_threads(config.threads)
-        torch.manual_seed(config.seed)
-        self.model: SiamAPN = build_siamapn()
-        self._init_weights()
-        self.model.to(self.device)
         self.sampler = PairSampler(
             sources if sources is not None else build_sources(config, self.base_dir),
             config.sampler,
             config.pairs_per_epoch,
             config.seed,
         )
+        torch.manual_seed(config.seed)
+        self.model: SiamAPN = build_siamapn()
+        self._init_weights()
+        self.model.to(self.device)
         self.grid = grid_for_search_size(
             config.sampler.search_size_px, config.sampler.exemplar_size_px
         )

@@ -148,3 +148,13 @@ def test_sample_from_mask_is_seeded_and_capped() -> None:
     b = sample_from_mask(mask, 10, _gen(5))
     assert torch.equal(a, b)
     assert (a.sum(1) == 10).all() and not (a & ~mask).any()
+
+
+def test_training_anchors_match_the_inference_anchors() -> None:
+    from tracker.anchors import anchors_from_shape
+
+    d = torch.randn(2, 4, 21, 21, generator=_gen(3)) * 0.2
+    ours = anchors_from_shape_map(d, GRID).numpy()
+    theirs = anchors_from_shape(d.numpy(), relative=False)
+    assert ours.shape == theirs.shape == (2, 441, 4)
+    assert abs(ours - theirs).max() < 1e-3
