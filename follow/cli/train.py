@@ -96,7 +96,7 @@ def _run(args: argparse.Namespace) -> int:
                 "config_file": str(args.config),
                 "git_commit": _git_commit(),
                 "hardware": _hardware(),
-                "torch": __import__("torch").__version__,
+                "torch": str(__import__("torch").__version__),
                 "wall_s_this_session": round(time.time() - started, 1),
                 "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             },

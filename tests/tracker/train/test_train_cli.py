@@ -56,3 +56,40 @@ def test_grid_for_smaller_search_keeps_the_official_layout() -> None:
     g287, g255 = grid_for_search_size(287), grid_for_search_size(255)
     assert (g287.size, g287.offset_px, g287.scale_px) == (21, 63, 143.0)
     assert (g255.size, g255.offset_px, g255.scale_px) == (17, 63, 143.0)
+
+
+def test_follow_train_runs_exports_and_resumes(tmp_path: Path) -> None:
+    import torch
+
+    from tests.tracker.train.synthetic import write_synthetic_got10k
+    from tracker.checkpoint import load_siamapn
+
+    data = write_synthetic_got10k(tmp_path / "data")
+    run = tmp_path / "run"
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(
+        f"out_dir: {run}\nsources: [{{type: sim, path: {data}, frame_range: 3}}]\n"
+        "epochs: 2\npairs_per_epoch: 2\nbatch_size: 1\nnum_workers: 0\ndevice: cpu\n"
+        "precision: fp32\nlog_every_steps: 1\noptim: {warmup_epochs: 0}\n"
+    )
+    assert main(["train", "--config", str(cfg), "--max-steps", "1", "--no-progress"]) == 0
+    model = load_siamapn(run / "siamapn.pt")
+    assert model.state_dict()["new.cls1.weight"].shape == (2, 256, 3, 3)
+    meta = torch.load(run / "siamapn.pt", weights_only=True)["metadata"]
+    assert meta["step"] == 1 and meta["config_file"] == str(cfg)
+    assert (
+        main(["train", "--config", str(cfg), "--resume", "--max-steps", "1", "--no-progress"]) == 0
+    )
+    steps = [line.split(",")[0] for line in (run / "log.csv").read_text().splitlines()[1:]]
+    assert steps == ["0", "1"]
+
+
+def test_single_process_without_torchrun(monkeypatch: pytest.MonkeyPatch) -> None:
+    import torch.distributed as dist
+
+    from tracker.train.runtime import init_distributed
+
+    monkeypatch.delenv("WORLD_SIZE", raising=False)
+    ctx = init_distributed("cpu")
+    assert ctx.world_size == 1 and ctx.is_main and not ctx.distributed
+    assert not dist.is_initialized()
