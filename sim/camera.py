@@ -44,6 +44,8 @@ __all__ = ["GroundTruth", "RenderedFrame", "SimCamera"]
 _SKY_ZENITH_BGR = np.array((205.0, 160.0, 105.0), np.float32)
 _HAZE_BGR = np.array((215.0, 205.0, 195.0), np.float32)
 _MASK_MAX_PX = 96
+_HAZE_STEPS = 48
+_SHADOW_GAIN = 0.6
 _OVERHEAD_MIN_M = 2.0
 
 
@@ -100,6 +102,8 @@ class SimCamera:
             cam.width_px, cam.height_px, cam.vignetting, scenario.lighting.tint_bgr
         )
         self._noise = NoiseBank(cam.width_px, cam.height_px, cam.noise_std, scenario.seed)
+        self._haze_img = np.empty((cam.height_px, cam.width_px, 3), np.uint8)
+        self._haze_img[:] = _HAZE_BGR.astype(np.uint8)
         self._static = [self._occluder_item(i) for i in range(len(self.world.occluders))]
         self._tallest_mover_m = max((m.look.size_m[2] for m in self.world.movers), default=2.0)
 
@@ -217,10 +221,11 @@ class SimCamera:
                 end += 1
             shift = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, float(row)], [0.0, 0.0, 1.0]])
             m = self.ground.ne_to_texel(lev) @ g @ shift
-            img[row:end] = cv2.warpPerspective(
+            cv2.warpPerspective(
                 self.ground.levels[lev],
                 m,
                 (w, end - row),
+                dst=img[row:end],
                 flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                 borderMode=cv2.BORDER_WRAP,
             )
@@ -228,16 +233,26 @@ class SimCamera:
         # Haze towards the horizon, then the sky above it.
         alpha = 1.0 - np.exp(-slant[:h] / haze_d)
         alpha[~valid_rows] = 1.0
-        hazy = np.nonzero((alpha > 0.03) & (np.arange(h) >= v_top))[0]
-        if len(hazy):
-            a0, a1 = int(hazy[0]), int(hazy[-1]) + 1
-            a = alpha[a0:a1].astype(np.float32)[:, None, None]
-            band = img[a0:a1].astype(np.float32)
-            img[a0:a1] = (band * (1 - a) + _HAZE_BGR * a).astype(np.uint8)
+        self._haze(img, alpha, v_top)
         if v_top > 0:
             img[:v_top] = _sky_rows(np.arange(v_top, dtype=np.float32) - v_top, h)
         self._sky_for_tilted_horizon(img, g, sign, v_top)
         return img
+
+    def _haze(self, img: np.ndarray, alpha: np.ndarray, v_top: int) -> None:
+        """Blend rows towards the haze colour, in bands of equal quantised haze."""
+        q = np.round(alpha * _HAZE_STEPS) / _HAZE_STEPS
+        h = self.height_px
+        row = v_top
+        while row < h:
+            end = row + 1
+            while end < h and q[end] == q[row]:
+                end += 1
+            a = float(q[row])
+            if a > 0.0:
+                band = img[row:end]
+                cv2.addWeighted(band, 1.0 - a, self._haze_img[row:end], a, 0.0, dst=band)
+            row = end
 
     def _sky_for_tilted_horizon(
         self, img: np.ndarray, g: np.ndarray, sign: float, v_top: int
@@ -303,23 +318,20 @@ class SimCamera:
         return x1 >= 0 and y1 >= 0 and x0 <= self.width_px and y0 <= self.height_px
 
     def _draw_shadows(self, img: np.ndarray, items: list[DrawItem], pose: Pose) -> None:
+        """Darken the ground under each shadow polygon (one small ROI per polygon)."""
         polys = shadow_polygons(items, self.world.lighting.shadow_offset_m, self.camera, pose)
         w, h = self.width_px, self.height_px
-        polys = [p for p in polys if self._on_screen((*p.min(axis=0), *p.max(axis=0)))]
-        if not polys:
-            return
-        allp = np.vstack(polys)
-        x0, y0 = np.clip(np.floor(allp.min(axis=0)).astype(int), 0, [w, h])
-        x1, y1 = np.clip(np.ceil(allp.max(axis=0)).astype(int) + 1, 0, [w, h])
-        if x1 <= x0 or y1 <= y0:
-            return
-        roi = img[y0:y1, x0:x1]
-        mask = np.zeros(roi.shape[:2], np.uint8)
         for p in polys:
+            x0, y0 = np.clip(np.floor(p.min(axis=0)).astype(int), 0, [w, h])
+            x1, y1 = np.clip(np.ceil(p.max(axis=0)).astype(int) + 1, 0, [w, h])
+            if x1 <= x0 or y1 <= y0:
+                continue
+            roi = img[y0:y1, x0:x1]
+            mask = np.zeros(roi.shape[:2], np.uint8)
             pts = np.round((p - [x0, y0]) * 16).astype(np.int32)
             cv2.fillConvexPoly(mask, pts, 255, cv2.LINE_8, 4)
-        dark = cv2.convertScaleAbs(roi, alpha=0.6)
-        cv2.copyTo(dark, mask, roi)
+            dark = cv2.convertScaleAbs(roi, alpha=_SHADOW_GAIN)
+            cv2.copyTo(dark, mask, roi)
 
     def _draw_blurred_mover(
         self,

@@ -8,6 +8,7 @@ from above are drawn after everything on the ground.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -152,6 +153,12 @@ def _draw_prism(
         _fill(img, uv[:k], _shade(prism.colour_bgr, np.array([0.0, 0.0, 1.0]), sun, 0.8), offset)
 
 
+def _part_distance(prism: Prism, cam_pos: np.ndarray) -> float:
+    c = prism.footprint_ne_m.mean(axis=0)
+    dz = cam_pos[2] + 0.5 * (prism.z0_m + prism.z1_m)
+    return math.sqrt((cam_pos[0] - c[0]) ** 2 + (cam_pos[1] - c[1]) ** 2 + dz * dz)
+
+
 def draw_item(
     img: np.ndarray,
     proj: ProjectedItem,
@@ -164,7 +171,7 @@ def draw_item(
     off = np.zeros(2) if offset is None else offset
     cam_pos = camera.camera_position_ned(pose)
     parts = [
-        (float(np.linalg.norm(cam_pos - p.vertices_ned().mean(axis=0))), p, uv)
+        (_part_distance(p, cam_pos), p, uv)
         for p, uv, ok in zip(proj.item.prisms, proj.prism_uv, proj.prism_ok, strict=True)
         if ok
     ]
