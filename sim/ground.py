@@ -183,17 +183,40 @@ def _field(
     yy: np.ndarray,
     rng: np.random.Generator,
 ) -> None:
-    # Crop fields: parcels (from coarse noise cells) with rows at a per-parcel angle.
-    parcel = _periodic_noise(n, max(2, round(size / 40.0)), rng)
-    parcel_id = np.floor((parcel + 3.0) * 2.0).astype(np.int32) % 5
-    angle = parcel_id.astype(np.float32) * 0.9
-    along = (xx * np.cos(angle) + yy * np.sin(angle)) * texel
-    rows = 0.5 + 0.5 * np.sin(2 * math.pi * along / 0.75)
+    # Crop fields: Voronoi parcels (periodic), each with rows at its own angle and crop.
+    parcel_id = _parcels(n, size, rng)
+    k = int(parcel_id.max()) + 1
+    angle = rng.uniform(0, np.pi, size=k)
+    spacing = rng.uniform(0.5, 1.2, size=k)
+    # Whole numbers of rows across the tile keep the pattern periodic (no seam at the edge).
+    waves_x = np.round(size * np.cos(angle) / spacing).astype(np.float32)[parcel_id]
+    waves_y = np.round(size * np.sin(angle) / spacing).astype(np.float32)[parcel_id]
+    rows = 0.5 + 0.5 * np.sin(2 * math.pi * (waves_x * xx + waves_y * yy) / n)
     crops = np.array(
         [(60, 150, 110), (80, 170, 200), (55, 80, 115), (50, 120, 80), (90, 150, 170)], np.float32
     )
-    field = crops[parcel_id] * (0.8 + 0.25 * rows + 0.15 * fine)[..., None]
+    crop = crops[rng.integers(0, len(crops), size=int(parcel_id.max()) + 1)][parcel_id]
+    field = crop * (0.8 + 0.25 * rows + 0.15 * fine)[..., None]
     out["field"] = field
+
+
+def _parcels(n: int, size_m: float, rng: np.random.Generator) -> np.ndarray:
+    """Periodic Voronoi parcel ids (n, n) int32, parcels of about 30 m."""
+    k = max(4, round((size_m / 30.0) ** 2))
+    seeds = rng.uniform(0, 1, size=(k, 2))
+    coarse = max(16, n // 4)
+    g = (np.arange(coarse) + 0.5) / coarse
+    gy, gx = np.meshgrid(g, g, indexing="ij")
+    best = np.full((coarse, coarse), np.inf)
+    ids = np.zeros((coarse, coarse), np.int32)
+    for i, (sy, sx) in enumerate(seeds):
+        dy = np.abs(gy - sy)
+        dx = np.abs(gx - sx)
+        d = np.minimum(dy, 1 - dy) ** 2 + np.minimum(dx, 1 - dx) ** 2
+        closer = d < best
+        best[closer] = d[closer]
+        ids[closer] = i
+    return cv2.resize(ids, (n, n), interpolation=cv2.INTER_NEAREST)
 
 
 def _ne_to_px(points_ne: np.ndarray, cfg: WorldConfig, texel: float) -> np.ndarray:
