@@ -1,4 +1,5 @@
-# Two people dressed alike cross paths in front of the camera; a third wanders nearby.
+# People dressed alike cross the target's path: one beside it, one between it and a
+# camera that follows from behind (about t = 11.5 s); a third wanders nearby.
 name: crossing_lookalikes
 seed: 41
 duration_s: 40
@@ -24,6 +25,14 @@ distractors:
       type: waypoints
       points_ne_m: [[20, 15], [19, 0], [17, -25]]
       speed_m_s: 1.4
+  - kind: person
+    look_like: 0
+    look_variation: 0.05
+    motion:
+      type: waypoints
+      points_ne_m: [[26, -1.2], [10, -1.2]]
+      speed_m_s: 1.4
+      start_delay_s: 5.65
   - kind: person
     look_like: 0
     look_variation: 0.2

@@ -117,9 +117,10 @@ def _render(args: argparse.Namespace) -> int:
                 cv2.LINE_AA,
             )
         label = f"t={t:.2f}s visible={truth.visible_fraction:.2f}"
-        cv2.putText(img, label, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
+        (tw, th), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, 0.45, 1)
+        cv2.rectangle(img, (2, 2), (10 + tw, 10 + th), (0, 0, 0), -1)
         cv2.putText(
-            img, label, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA
+            img, label, (6, 6 + th), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA
         )
         path = args.out / f"{scenario.name}_{i:03d}.png"
         cv2.imwrite(str(path), img)
