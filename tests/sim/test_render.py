@@ -223,3 +223,41 @@ def test_truth_without_drawing_matches_render() -> None:
         assert quick.box_xywh_px == full.box_xywh_px
         assert quick.visible_fraction == full.visible_fraction
         np.testing.assert_array_equal(quick.target_position_ned_m, full.target_position_ned_m)
+
+
+def test_ground_map_is_rebuilt_identically_from_the_seed() -> None:
+    from sim.ground import build_ground
+    from sim.scenario import WorldConfig
+
+    cfg = WorldConfig.model_validate(
+        {
+            "size_m": 20.0,
+            "texel_m": 0.1,
+            "ground": "mixed",
+            "roads": [{"points_ne_m": [[-10, 0], [10, 0]]}],
+            "water": [{"polygon_ne_m": [[2, 2], [6, 2], [4, 6]]}],
+        }
+    )
+    a, b, c = build_ground(cfg, 1), build_ground(cfg, 1), build_ground(cfg, 2)
+    for la, lb in zip(a.levels, b.levels, strict=True):
+        np.testing.assert_array_equal(la, lb)
+    assert not np.array_equal(a.levels[0], c.levels[0])
+    assert a.levels[0].shape[0] % 64 == 0 and a.levels[1].shape[0] == a.levels[0].shape[0] // 2
+
+
+def test_truth_matches_projection_for_an_unstabilised_tilted_camera() -> None:
+    cam = SimCamera(_scenario(camera={"stabilised": False, "pitch_down_deg": 25.0}))
+    t = 3.0
+    base = _looking_at(cam, t)
+    pose = Pose(
+        base.north_m,
+        base.east_m,
+        base.down_m,
+        roll_rad=math.radians(8),
+        pitch_rad=math.radians(-6),
+        yaw_rad=base.yaw_rad,
+    )
+    truth = cam.render(pose, t).truth
+    expected = cam.camera.box_corners_px(cam.world.target_box_corners_ned(t), pose)
+    assert truth.box_xywh_px is not None and expected is not None
+    np.testing.assert_allclose(truth.box_xywh_px, expected, atol=1e-3)
