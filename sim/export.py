@@ -14,9 +14,10 @@ Layout of ``out_dir``::
         meta_info.ini             scenario, seed, kind, resolution, fps
 
 Each sequence gets its own seed (from the export seed and the sequence number), so its
-ground, looks, random paths, lighting events and noise differ. With ``randomise`` the
-ground kind, lighting, sensor, field of view, target size and aspect, look-alike
-distractors and the chase geometry are drawn per sequence as well. The camera follows
+looks, random paths, lighting events and noise differ; the ground stays the scenario's
+own (built once). With ``randomise`` the ground (kind and seed), lighting, sensor, field
+of view, target size and aspect, look-alike distractors and the chase geometry are drawn
+per sequence as well. The camera follows
 the target with :class:`sim.chase.ChaseCamera` (there is no autopilot in an export).
 """
 
@@ -83,6 +84,7 @@ def randomised_scenario(base: Scenario, rng: np.random.Generator) -> Scenario:
     world.update(
         ground=str(rng.choice(["mixed", "mixed", "field", "grass", "asphalt", "sand", "water"])),
         texel_m=max(float(world["texel_m"]), world["size_m"] / 1536.0),
+        ground_seed=None,
         photo_textures=bool(rng.random() < 0.7),
         haze_distance_m=float(rng.uniform(150, 1200)),
     )
@@ -246,7 +248,14 @@ def export_dataset(
                 wobble_period_s=float(rng.uniform(5, 15)),
             )
         else:
-            variant = scenario.model_copy(update={"seed": int(rng.integers(0, 2**31))})
+            # Same ground as designed (built once), new looks, paths, light and noise.
+            ground_seed = scenario.world.ground_seed
+            world = scenario.world.model_copy(
+                update={"ground_seed": scenario.seed if ground_seed is None else ground_seed}
+            )
+            variant = scenario.model_copy(
+                update={"seed": int(rng.integers(0, 2**31)), "world": world}
+            )
             chase = ChaseConfig(
                 altitude_m=scenario.vehicle.takeoff_alt_m, yaw_wobble_deg=4.0, range_wobble=0.1
             )

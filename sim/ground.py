@@ -333,7 +333,12 @@ _CACHE: dict[tuple[int, str], GroundMap] = {}
 
 
 def ground_for(cfg: WorldConfig, seed: int) -> GroundMap:
-    """The ground map for ``(cfg, seed)``, built once per process and reused."""
+    """The ground map for ``(cfg, seed)``, built once per process and reused.
+
+    ``cfg.ground_seed``, when set, replaces ``seed``.
+    """
+    if cfg.ground_seed is not None:
+        seed = cfg.ground_seed
     key = (seed, cfg.model_dump_json())
     if key not in _CACHE:
         if len(_CACHE) >= 2:

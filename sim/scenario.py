@@ -125,6 +125,12 @@ class WorldConfig(_Model):
     photo_textures: bool = Field(
         default=True, description="use packaged sample photos when importable"
     )
+    ground_seed: int | None = Field(
+        default=None,
+        ge=0,
+        le=2**32 - 1,
+        description="seed of the ground map; null: the scenario seed",
+    )
     haze_distance_m: float = Field(default=400.0, ge=10.0, le=1e5, description="haze e-folding, m")
 
     @model_validator(mode="after")
