@@ -37,8 +37,8 @@ targets:
       points_ne_m: [[50, 35], [62, 38], [58, 48], [50, 45]]
       speed_m_s: 1.5
       loop: true
-occluders:
-  - {kind: tree, centre_ne_m: [30, 12], size_m: [6, 6], height_m: 8}
-  - {kind: tree, centre_ne_m: [8, 25], size_m: [5, 5], height_m: 7}
+occluders:  # scenery, kept clear of the walker's path and the follower's line of sight
+  - {kind: tree, centre_ne_m: [62, -14], size_m: [6, 6], height_m: 8}
+  - {kind: tree, centre_ne_m: [-14, 42], size_m: [5, 5], height_m: 7}
 wind: {mean_north_m_s: 1.0, mean_east_m_s: 0.5, gust_std_m_s: 0.5, gust_tau_s: 2.0}
 vehicle: {start_north_m: 0, start_east_m: 0, start_yaw_deg: 0, takeoff_alt_m: 10}

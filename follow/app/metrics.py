@@ -31,6 +31,7 @@ class TrajectorySample:
     target_ne_m: tuple[float, float] | None
     distance_m: float | None
     centring_error_norm: float | None
+    estimated_range_m: float | None = None
 
 
 @dataclass

@@ -33,7 +33,7 @@ class OracleSettings:
     dropout_prob: float = 0.0
     dropout_frames: int = 5
     min_visible_fraction: float = 0.3
-    lost_score_threshold: float = 0.5
+    score: float = 0.9
     seed: int = 0
 
 
@@ -89,7 +89,7 @@ class OracleTracker:
         self._dropout_left = 0
 
     def update(self, frame: Frame) -> OracleResult:
-        """The truth box of this frame, perturbed."""
+        """The truth box of this frame, perturbed; lost while hidden or in a dropout."""
         s = self.settings
         if s.latency_ms > 0.0:
             self._sleep(s.latency_ms / 1000.0)
@@ -113,5 +113,4 @@ class OracleTracker:
         nw, nh = max(1.0, w * sw), max(1.0, h * sh)
         box = (x + w / 2.0 + dx - nw / 2.0, y + h / 2.0 + dy - nh / 2.0, nw, nh)
         self._last_box = box
-        score = float(truth.visible_fraction)
-        return OracleResult(box, score, score < s.lost_score_threshold)
+        return OracleResult(box, s.score, False)

@@ -124,7 +124,11 @@ def write_trajectory_plot(
         dist = [(s.t_s, s.distance_m) for s in samples if s.distance_m is not None]
         if dist:
             dt_, dv = zip(*dist, strict=True)
-            ax_dist.plot(dt_, dv, color="tab:purple", label="distance to target")
+            ax_dist.plot(dt_, dv, color="tab:purple", label="true distance")
+        est = [(s.t_s, s.estimated_range_m) for s in samples if s.estimated_range_m is not None]
+        if est:
+            et_, ev_ = zip(*est, strict=True)
+            ax_dist.plot(et_, ev_, color="tab:orange", lw=0.8, label="estimated range")
         ax_dist.axhline(follow_distance_m, color="k", ls="--", lw=1, label="follow distance")
         err = [(s.t_s, s.centring_error_norm) for s in samples if s.centring_error_norm is not None]
         if err:

@@ -29,9 +29,12 @@ _log = logging.getLogger(__name__)
 
 
 class _Result(Protocol):
-    box_xywh: tuple[float, float, float, float]
-    score: float
-    lost: bool
+    @property
+    def box_xywh(self) -> tuple[float, float, float, float]: ...
+    @property
+    def score(self) -> float: ...
+    @property
+    def lost(self) -> bool: ...
 
 
 class FrameTracker(Protocol):
@@ -46,13 +49,13 @@ class FrameTracker(Protocol):
 
 @dataclass(frozen=True)
 class TrackUpdate:
-    """One tracker result with its timing."""
+    """One tracker result with its timing (also a ``TrackResult``-like value)."""
 
     generation: int
     frame_index: int
     t_capture_s: float
     t_result_s: float
-    box_xywh_px: tuple[float, float, float, float]
+    box_xywh: tuple[float, float, float, float]
     score: float
     lost: bool
     infer_ms: float
@@ -74,6 +77,11 @@ class _Select:
     frame: Frame
     box_xywh_px: tuple[float, float, float, float]
     future: concurrent.futures.Future[int]
+
+
+def _box4(box: tuple[float, ...] | list[float] | np.ndarray) -> tuple[float, float, float, float]:
+    x, y, w, h = (float(v) for v in box)
+    return (x, y, w, h)
 
 
 class TrackingWorker:
@@ -199,7 +207,7 @@ class TrackingWorker:
                 frame_index=frame.index,
                 t_capture_s=frame.t_capture_s,
                 t_result_s=t1,
-                box_xywh_px=tuple(float(v) for v in result.box_xywh),  # type: ignore[arg-type]
+                box_xywh=_box4(result.box_xywh),
                 score=float(result.score),
                 lost=bool(result.lost),
                 infer_ms=(t1 - t0) * 1000.0,

@@ -1,0 +1,85 @@
+"""Tracker backends for the app, built from the ``tracker`` config section.
+
+Both satisfy ``follow.app.tracking.FrameTracker`` (``init(frame, box)``, ``update(frame)``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from follow.app.oracle import OracleSettings, OracleTracker, TruthLike
+from follow.config import OracleTrackerConfig, SiamAPNTrackerConfig
+from follow.types import Frame
+
+__all__ = ["SiamAPNFrameTracker", "build_frame_tracker", "weights_identity"]
+
+_log = logging.getLogger(__name__)
+
+
+class SiamAPNFrameTracker:
+    """``tracker.SiamAPNTracker`` driven with ``Frame`` values."""
+
+    def __init__(self, config: SiamAPNTrackerConfig) -> None:
+        import tracker
+
+        model = tracker.load_siamapn(config.weights, device=config.device)
+        overrides: dict[str, Any] = {"lost_score_threshold": config.lost_score}
+        if config.precision != "fp32":
+            overrides["precision"] = config.precision
+        for name, field in (
+            ("penalty_k", "penalty_k"),
+            ("window_influence", "window_influence"),
+            ("size_lr", "lr"),
+        ):
+            value = getattr(config, name)
+            if value is not None:
+                overrides[field] = value
+        tracker_config = dataclasses.replace(tracker.TrackerConfig(), **overrides)
+        self._tracker = tracker.SiamAPNTracker(model, tracker_config, device=config.device)
+
+    def init(self, frame: Frame, box_xywh_px: tuple[float, float, float, float]) -> None:
+        """Start on the selected box of ``frame``."""
+        self._tracker.init(frame.image_bgr, box_xywh_px)
+
+    def update(self, frame: Frame) -> Any:
+        """Track on ``frame``; returns a ``tracker.TrackResult``."""
+        return self._tracker.update(frame.image_bgr)
+
+
+def build_frame_tracker(
+    config: SiamAPNTrackerConfig | OracleTrackerConfig,
+    truth_of: Callable[[int], TruthLike | None] | None,
+    fps: float,
+) -> SiamAPNFrameTracker | OracleTracker:
+    """The tracker a config describes. The oracle needs ``truth_of`` (the sim camera)."""
+    if isinstance(config, SiamAPNTrackerConfig):
+        return SiamAPNFrameTracker(config)
+    if truth_of is None:
+        raise ValueError("the oracle tracker needs the sim camera's ground truth")
+    frames = max(1, round(config.dropout_duration_s * fps))
+    settings = OracleSettings(
+        noise_px=config.noise_px_std,
+        size_noise_frac=0.0 if config.noise_px_std == 0.0 else 0.02,
+        latency_ms=config.latency_s * 1000.0,
+        dropout_prob=config.dropout_prob,
+        dropout_frames=frames,
+        min_visible_fraction=config.min_visible_fraction,
+        score=config.score,
+        seed=config.seed,
+    )
+    return OracleTracker(truth_of, settings)
+
+
+def weights_identity(config: SiamAPNTrackerConfig | OracleTrackerConfig) -> dict[str, Any]:
+    """What the run used as a tracker: backend and, for SiamAPN, the weights' file and hash."""
+    if isinstance(config, OracleTrackerConfig):
+        return {"backend": "oracle"}
+    import hashlib
+
+    path = Path(config.weights)
+    digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+    return {"backend": "siamapn", "weights": str(path), "sha256": digest}

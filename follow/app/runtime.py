@@ -1,0 +1,775 @@
+"""``FollowApp``: the asyncio process that follows a target.
+
+Resources are opened in this order and closed in reverse (an ``AsyncExitStack``): the
+sim vehicle (sim only), the flight link, the frame source, the tracking worker, the
+watchdog, the recorder, the MQTT link. The loops then run in one ``asyncio.TaskGroup``:
+
+- the control loop (``flight.setpoint_hz``): telemetry, tracker results, the estimator,
+  the controller and the safety supervisor, then one setpoint (zero unless FOLLOWING);
+- the command loop: MQTT commands answered ``accepted`` or ``rejected`` with a reason;
+- the state publisher, the preview publisher and the status line.
+
+Frames never touch the event loop: the frame pump thread hands them to the tracking
+worker thread (newest wins) and to the recorder and the annotated video. The watchdog
+thread stops the vehicle if the control loop misses its deadline. Shutdown (duration,
+SIGINT, SIGTERM) disengages, then holds or lands as configured.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+import signal
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+
+from follow import actions as act
+from follow.app.backends import build_frame_tracker, weights_identity
+from follow.app.frames import FramePump
+from follow.app.metrics import RunMetrics, TrajectorySample
+from follow.app.report import (
+    AnnotatedVideoWriter,
+    annotate_frame,
+    write_summary,
+    write_trajectory_plot,
+)
+from follow.app.tracking import TrackingWorker, TrackUpdate
+from follow.app.watchdog import Watchdog
+from follow.config import AppConfig, ConfigError, config_digest
+from follow.controller import FollowController
+from follow.deadman import DeadManSwitch
+from follow.estimator import TargetEstimator
+from follow.flight_link import FlightLinkError, MavsdkFlightLink
+from follow.safety import SafetySupervisor
+from follow.sources import FrameSource, make_source, pose_from_telemetry
+from follow.types import FlightMode, FollowState, Frame, TargetEstimate, Telemetry, VelocityCommand
+
+__all__ = ["AppOptions", "FollowApp"]
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class AppOptions:
+    """How one run is launched (the command line's part, beside the config)."""
+
+    out_dir: Path | None = None
+    duration_s: float | None = None
+    wait_select: bool = False
+    auto_engage: bool = True
+    status_line: bool = False
+    write_video: bool = True
+    install_signal_handlers: bool = True
+
+
+@dataclass
+class _Live:
+    """What the loops share (all touched on the event loop only)."""
+
+    telemetry: Telemetry = field(default_factory=Telemetry)
+    estimate: TargetEstimate | None = None
+    estimate_frame_s: float | None = None
+    track: TrackUpdate | None = None
+    raw_command: VelocityCommand = field(default_factory=VelocityCommand)
+    command: VelocityCommand = field(default_factory=VelocityCommand)
+    sending: bool = False
+    last_frame_s: float = -math.inf
+
+
+class FollowApp:
+    """One follow-me process; ``await app.run()`` returns the run summary."""
+
+    def __init__(
+        self,
+        config: AppConfig,
+        options: AppOptions | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.config = config
+        self.options = options or AppOptions()
+        self.clock = clock
+        self.supervisor = SafetySupervisor(config.safety)
+        self.controller = FollowController(config.controller, config.safety)
+        self.metrics = RunMetrics(follow_distance_m=config.controller.follow_distance_m)
+        self.live = _Live()
+        self.stop_event = asyncio.Event()
+        self.ready = asyncio.Event()
+        self.vehicle: Any = None  # sim.autopilot.SimVehicle when run in-process
+        self.scenario: Any = None
+        self.link: MavsdkFlightLink | None = None
+        self.source: FrameSource | None = None
+        self.worker: TrackingWorker | None = None
+        self.pump: FramePump | None = None
+        self.mqtt: Any = None
+        self.recorder: Any = None
+        self.estimator: TargetEstimator | None = None
+        self.watchdog: Watchdog | None = None
+        self.deadman = DeadManSwitch(
+            config.safety.watchdog_deadline_s, 1.0 / config.flight.setpoint_hz
+        )
+        self._world_t0_s: float | None = None
+        self._video: AnnotatedVideoWriter | None = None
+        self._start_s = clock()
+        self._stop_reason = ""
+        self._block_next_tick_s = 0.0
+        self._event_loop: asyncio.AbstractEventLoop | None = None
+        self._last_truth_frame: int | None = None
+        self.faults: list[str] = []
+
+    # ---- test and operator hooks -----------------------------------------------------
+
+    def block_control_loop(self, seconds: float) -> None:
+        """Make the next control tick block the event loop (the dead-man's test)."""
+        self._block_next_tick_s = seconds
+
+    def request_stop(self, reason: str) -> None:
+        """Ask the run to end (safe shutdown)."""
+        if not self.stop_event.is_set():
+            self._stop_reason = reason
+            self.stop_event.set()
+
+    @property
+    def state(self) -> FollowState:
+        """The follow state."""
+        return self.supervisor.state
+
+    def world_time_s(self) -> float:
+        """Time in the sim world (the target stands still until the app is ready)."""
+        if self._world_t0_s is None:
+            return 0.0
+        return max(0.0, self.clock() - self._world_t0_s)
+
+    # ---- the run ---------------------------------------------------------------------
+
+    async def run(self) -> dict[str, Any]:
+        """Open everything, follow until stopped, shut down safely; the summary."""
+        self._event_loop = asyncio.get_running_loop()
+        if self.options.install_signal_handlers:
+            self._install_signal_handlers()
+        async with contextlib.AsyncExitStack() as stack:
+            await self._open(stack)
+            try:
+                await self._prepare_flight()
+                self._world_t0_s = self.clock()
+                self.ready.set()
+                async with asyncio.TaskGroup() as tg:
+                    tg.create_task(self._control_loop(), name="control")
+                    tg.create_task(self._stopper(), name="stopper")
+                    if self.mqtt is not None:
+                        tg.create_task(self._command_loop(), name="commands")
+                        tg.create_task(self.mqtt.run_state_publisher(self.state_dict))
+                        tg.create_task(self._preview_loop(), name="preview")
+                    if self.options.status_line:
+                        tg.create_task(self._status_loop(), name="status")
+                    if self.config.sim.select_target and not self.options.wait_select:
+                        tg.create_task(self._auto_select(), name="auto-select")
+            except* _Stop:
+                pass
+            finally:
+                await self._shutdown_flight()
+        return self._finish()
+
+    async def _open(self, stack: contextlib.AsyncExitStack) -> None:
+        cfg = self.config
+        needs_scenario = cfg.source.type == "sim" or cfg.sim.run_vehicle
+        if needs_scenario:
+            from sim.scenario import load_scenario
+
+            self.scenario = load_scenario(cfg.sim.scenario)
+        if cfg.sim.run_vehicle:
+            from sim.autopilot import SimVehicle
+
+            vehicle = SimVehicle.from_scenario(
+                self.scenario, api_port=cfg.sim.api_port, gcs_port=cfg.sim.gcs_port
+            )
+            self.vehicle = stack.enter_context(vehicle)
+        self.link = MavsdkFlightLink(cfg.flight)
+        await stack.enter_async_context(self.link)
+        camera = self.scenario.camera_model() if cfg.camera.from_scenario else cfg.camera.model()
+        self.estimator = TargetEstimator(camera, cfg.estimator)
+        self.source = make_source(
+            cfg.source, scenario=self.scenario, pose_provider=self._pose_for_camera
+        )
+        await asyncio.to_thread(self.source.__enter__)
+        stack.callback(self.source.__exit__, None, None, None)
+        truth_of = getattr(self.source, "truth_for", None)
+        fps = float(getattr(self.source, "fps", 30.0) or 30.0)
+        tracker = await asyncio.to_thread(build_frame_tracker, cfg.tracker, truth_of, fps)
+        self.worker = TrackingWorker(tracker, clock=self.clock)
+        self.worker.start()
+        stack.callback(self.worker.stop)
+        self._open_recorder(stack)
+        consumers: list[Callable[[Frame], None]] = [self.worker.submit]
+        if self.recorder is not None and self.config.recorder.video:
+            consumers.append(self.recorder.record_frame)
+        if self.options.out_dir is not None and self.options.write_video:
+            self._video = AnnotatedVideoWriter(self.options.out_dir / "follow.mp4", fps)
+            consumers.append(self._write_annotated)
+            stack.callback(self._video.close)
+        self.pump = FramePump(self.source, consumers, clock=self.clock)
+        self.pump.start()
+        stack.callback(self.pump.stop)
+        self.watchdog = Watchdog(self.deadman, self._on_watchdog_trip, clock=self.clock)
+        self.watchdog.start()
+        stack.callback(self.watchdog.stop)
+        if cfg.mqtt.enabled:
+            from follow.mqtt import MqttLink
+
+            self.mqtt = MqttLink.from_config(
+                cfg.mqtt,
+                cfg.vehicle_id,
+                validate_set=self._validate_set,
+                on_connection_change=self._on_broker_change,
+                frame_size_px=self._frame_size,
+            )
+            await stack.enter_async_context(self.mqtt)
+
+    def _open_recorder(self, stack: contextlib.ExitStack | contextlib.AsyncExitStack) -> None:
+        cfg = self.config.recorder
+        if not cfg.enabled:
+            return
+        from follow.app.recording_bridge import recorder_config_from_app
+        from follow.recording import Recorder
+
+        root = self.options.out_dir / "recordings" if self.options.out_dir else cfg.out_dir
+        weights = getattr(self.config.tracker, "weights", None)
+        self.recorder = Recorder(
+            recorder_config_from_app(self.config),
+            root,
+            config_snapshot=self.config,
+            weights_path=weights,
+            clock=self.clock,
+        )
+        stack.callback(self.recorder.close)
+
+    def _pose_for_camera(self) -> Any:
+        tel = self.live.telemetry if self.link is None else self.link.telemetry()
+        if not tel.connected:
+            return None
+        return pose_from_telemetry(tel), self.world_time_s()
+
+    def _frame_size(self) -> tuple[int, int] | None:
+        frame = self.pump.latest if self.pump else None
+        return None if frame is None else (frame.width_px, frame.height_px)
+
+    # ---- take-off and landing ---------------------------------------------------------
+
+    async def _prepare_flight(self) -> None:
+        assert self.link is not None
+        flight = self.config.flight
+        tel = self.link.telemetry()
+        if tel.in_air:
+            return
+        if not (flight.allow_arm and flight.allow_takeoff):
+            _log.info("vehicle on the ground; arming and take-off not allowed by the config")
+            return
+        _log.info("arming and taking off to %.1f m", flight.takeoff_alt_m)
+        await self.link.arm()
+        await self.link.takeoff(flight.takeoff_alt_m)
+        deadline = self.clock() + 60.0
+        while self.clock() < deadline:
+            tel = self.link.telemetry()
+            if tel.in_air and tel.height_m >= flight.takeoff_alt_m - 0.5:
+                break
+            await asyncio.sleep(0.1)
+        else:
+            raise FlightLinkError(f"take-off did not reach {flight.takeoff_alt_m} m in 60 s")
+        # Let the autopilot settle into Hold before following starts.
+        link = self.link
+        with contextlib.suppress(TimeoutError):
+            await self._wait_for(lambda: link.telemetry().flight_mode == FlightMode.HOLD, 5.0)
+
+    async def _shutdown_flight(self) -> None:
+        """Disengage, then hold or land as configured; never raises."""
+        now = self.clock()
+        decision = self.supervisor.disengage(now)
+        try:
+            await self._execute(list(decision.actions))
+            self._drain_transitions()
+            link = self.link
+            assert link is not None
+            tel = link.telemetry()
+            if not tel.connected or not tel.in_air:
+                return
+            if self.config.flight.land_on_exit and self.config.flight.allow_takeoff:
+                _log.info("landing")
+                await link.land()
+                await self._wait_for(lambda: not link.telemetry().in_air, 40.0)
+            elif tel.flight_mode == FlightMode.OFFBOARD:
+                await link.hold()
+        except (FlightLinkError, TimeoutError, AssertionError) as exc:
+            self._fault("shutdown", str(exc))
+
+    async def _wait_for(self, predicate: Callable[[], bool], timeout_s: float) -> None:
+        deadline = self.clock() + timeout_s
+        while not predicate():
+            if self.clock() > deadline:
+                raise TimeoutError(f"condition not met in {timeout_s} s")
+            await asyncio.sleep(0.05)
+
+    # ---- the control loop ------------------------------------------------------------
+
+    async def _control_loop(self) -> None:
+        assert self.link is not None and self.worker is not None and self.estimator is not None
+        period_s = 1.0 / self.config.flight.setpoint_hz
+        next_s = self.clock()
+        last_s = next_s
+        while True:
+            if self._block_next_tick_s > 0.0:
+                blocked, self._block_next_tick_s = self._block_next_tick_s, 0.0
+                time.sleep(blocked)  # deliberately blocks the event loop
+            now = self.clock()
+            try:
+                await self._tick(now, now - last_s)
+            except (FlightLinkError, ConfigError) as exc:
+                self._fault("control", str(exc))
+            except Exception as exc:  # nothing crashes the control loop
+                _log.exception("control tick failed")
+                self._fault("control", repr(exc))
+            self.deadman.beat(self.clock())
+            last_s = now
+            next_s += period_s
+            delay = next_s - self.clock()
+            if delay < -period_s:  # far behind: do not burst to catch up
+                next_s = self.clock()
+                delay = 0.0
+            await asyncio.sleep(max(0.0, delay))
+
+    async def _tick(self, now: float, dt_s: float) -> None:
+        assert self.link is not None and self.worker is not None and self.estimator is not None
+        sup, live = self.supervisor, self.live
+        actions: list[act.Action] = []
+        tel = self.link.telemetry()
+        live.telemetry = tel
+        actions += sup.on_telemetry(tel, now)
+        frame = self.pump.latest if self.pump else None
+        if frame is not None and frame.t_capture_s > live.last_frame_s:
+            live.last_frame_s = frame.t_capture_s
+            sup.on_frame(frame.t_capture_s)
+        update = self.worker.results.take()
+        if update is not None and update.generation == self.worker.generation:
+            live.track = update
+            actions += sup.on_track(update, now)
+            size = frame_size_of(frame, self.scenario)
+            estimate = self.estimator.update(update, size, tel, update.t_capture_s)
+            actions += sup.on_estimate(estimate, now)
+            if estimate is not None:
+                live.estimate = estimate
+                live.estimate_frame_s = update.t_capture_s
+            self._record_result(update, estimate)
+        actions += sup.tick(now)
+        await self._execute(actions)
+        fresh = (
+            live.estimate is not None
+            and now - live.estimate.t_s <= self.config.safety.estimate_timeout_s
+        )
+        raw = self.controller.step(live.estimate if fresh else None, dt_s)
+        command = sup.filter(raw, tel, now)
+        live.raw_command, live.command = raw, command
+        if sup.commanding and not self.deadman.armed and live.sending:
+            self.deadman.arm(now)
+        if live.sending and self.link.offboard_active:
+            await self.link.send(command)
+            sent_s = self.clock()
+            self.metrics.on_setpoint(sent_s, live.estimate_frame_s if fresh else None)
+            if self.recorder is not None:
+                self.recorder.record_setpoint(command, sent_s)
+        if self.recorder is not None:
+            self.recorder.record_telemetry(tel, t_s=now)
+        self._sample(now, tel, frame)
+        self._drain_transitions()
+
+    async def _execute(self, actions: list[act.Action]) -> None:
+        """Carry out the supervisor's actions, in order, through the flight link."""
+        assert self.link is not None
+        for action in actions:
+            try:
+                if isinstance(action, act.SendZero):
+                    if self.link.offboard_active:
+                        await self.link.send(VelocityCommand.zero())
+                elif isinstance(action, act.StartOffboard):
+                    self.controller.reset()
+                    await self.link.start_offboard(VelocityCommand.zero())
+                    self.live.sending = True
+                    self.deadman.arm(self.clock())
+                elif isinstance(action, act.StopSetpoints):
+                    self._stop_sending()
+                elif isinstance(action, act.StopOffboard):
+                    self._stop_sending()
+                    if self.link.offboard_active:
+                        await self.link.stop_offboard()
+                elif isinstance(action, act.Hold):
+                    await self.link.hold()
+                elif isinstance(action, act.Land):
+                    await self.link.land()
+                elif isinstance(action, act.ReturnToLaunch):
+                    await self.link.return_to_launch()
+            except FlightLinkError as exc:
+                self._fault(type(action).__name__, str(exc))
+                if isinstance(action, act.StartOffboard):
+                    self._stop_sending()
+                    self.supervisor.on_watchdog_trip(self.clock())  # back to HOLD, logged
+
+    def _stop_sending(self) -> None:
+        self.live.sending = False
+        self.deadman.disarm()
+        self.controller.reset()
+
+    def _on_watchdog_trip(self, lateness_s: float) -> None:
+        """From the watchdog thread: stop the vehicle without the event loop."""
+        self.live.sending = False
+        if self.link is not None:
+            done = self.link.emergency_stop()
+            _log.error("dead-man's switch: %s (loop %.2f s late)", done, lateness_s)
+        self.faults.append(f"watchdog: control loop {lateness_s:.2f} s late")
+        loop = self._event_loop
+        if loop is not None:
+            loop.call_soon_threadsafe(self._after_watchdog_trip)
+
+    def _after_watchdog_trip(self) -> None:
+        self.supervisor.on_watchdog_trip(self.clock())
+        self.controller.reset()
+        self._drain_transitions()
+
+    # ---- operator commands -----------------------------------------------------------
+
+    def select_box(
+        self, box_xywh_px: tuple[float, float, float, float], frame: Frame | None = None
+    ) -> tuple[bool, str, Any]:
+        """Select a target on ``frame`` (default: the newest); (accepted, reason, future)."""
+        assert self.worker is not None and self.pump is not None
+        frame = frame or self.pump.latest
+        if frame is None:
+            return False, "no camera frame yet", None
+        x, y, w, h = box_xywh_px
+        if not (w >= 4.0 and h >= 4.0):
+            return False, f"selected box {w:.0f}x{h:.0f} px is smaller than 4x4 px", None
+        if x + w <= 0 or y + h <= 0 or x >= frame.width_px or y >= frame.height_px:
+            return False, "selected box lies outside the image", None
+        decision = self.supervisor.select(self.clock())
+        if not decision.accepted:
+            return False, decision.reason, None
+        assert self.estimator is not None
+        self.estimator.reset()
+        self.controller.reset()
+        self.live.estimate = None
+        future = self.worker.select(frame, box_xywh_px)
+        self._drain_transitions()
+        return True, decision.reason, future
+
+    async def select_and_wait(
+        self, box_xywh_px: tuple[float, float, float, float], frame: Frame | None = None
+    ) -> tuple[bool, str]:
+        """Select, then wait for the tracker to accept the box."""
+        ok, reason, future = self.select_box(box_xywh_px, frame)
+        if not ok:
+            return False, reason
+        try:
+            await asyncio.wait_for(asyncio.wrap_future(future), 10.0)
+        except Exception as exc:  # the tracker refused the box: back to IDLE
+            self.supervisor.cancel(self.clock())
+            self._drain_transitions()
+            return False, f"tracker refused the selection: {exc}"
+        return True, reason
+
+    def cancel(self) -> tuple[bool, str, list[act.Action]]:
+        """Forget the target."""
+        assert self.worker is not None
+        self.worker.cancel()
+        decision = self.supervisor.cancel(self.clock())
+        self.live.estimate = None
+        return decision.accepted, decision.reason, list(decision.actions)
+
+    async def engage(self) -> tuple[bool, str]:
+        """Start following, or say why not."""
+        decision = self.supervisor.engage(self.clock())
+        await self._execute(list(decision.actions))
+        self._drain_transitions()
+        return decision.accepted, decision.reason
+
+    async def disengage(self) -> tuple[bool, str]:
+        """Stop following (keep tracking)."""
+        decision = self.supervisor.disengage(self.clock())
+        await self._execute(list(decision.actions))
+        self._drain_transitions()
+        return decision.accepted, decision.reason
+
+    async def _auto_select(self) -> None:
+        """The demo's operator: select the scenario's target, then engage when allowed."""
+        assert self.source is not None and self.pump is not None
+        truth_for = getattr(self.source, "truth_for", None)
+        if truth_for is None:
+            _log.warning("auto-select needs the sim camera; waiting for an operator instead")
+            return
+        while True:
+            frame = self.pump.latest
+            truth = truth_for(frame.index) if frame is not None else None
+            box = getattr(truth, "box_xywh_px", None)
+            if box is not None and getattr(truth, "visible_fraction", 0.0) > 0.8:
+                ok, reason = await self.select_and_wait(box, frame)
+                _log.info("auto-select: %s", reason)
+                if ok:
+                    break
+            await asyncio.sleep(0.1)
+        if not self.options.auto_engage:
+            return
+        while self.supervisor.state == FollowState.TRACKING:
+            blocker = self.supervisor.engage_blocker(self.clock())
+            if blocker is None:
+                ok, reason = await self.engage()
+                _log.info("auto-engage: %s", reason)
+                if ok:
+                    return
+            await asyncio.sleep(0.1)
+
+    async def _command_loop(self) -> None:
+        from follow.app.commands import handle_command
+
+        while True:
+            command = await self.mqtt.next_command(timeout_s=0.5)
+            if command is None:
+                continue
+            if self.recorder is not None:
+                self.recorder.record_mqtt("in", command.name, repr(command))
+            accepted, reason = await handle_command(self, command)
+            if accepted:
+                await self.mqtt.accept(command)
+            else:
+                await self.mqtt.reject(command, reason)
+            if self.recorder is not None:
+                self.recorder.record_mqtt("out", "reply", {"accepted": accepted, "reason": reason})
+
+    def _validate_set(self, params: dict[str, Any]) -> str | None:
+        from follow.app.commands import validate_set_params
+
+        return validate_set_params(self, params)
+
+    def _on_broker_change(self, connected: bool) -> None:
+        _log.info("MQTT broker %s", "connected" if connected else "lost")
+        if connected or self.config.mqtt.on_broker_lost != "hold":
+            return
+        if self.supervisor.state in (FollowState.FOLLOWING, FollowState.LOST):
+            asyncio.get_running_loop().create_task(self.disengage())
+
+    # ---- publishing, status and outputs ----------------------------------------------
+
+    def state_dict(self) -> dict[str, Any]:
+        """The published state: follow state, box, score, fps, latency, command, telemetry."""
+        tel, live = self.live.telemetry, self.live
+        stats = self.worker.stats() if self.worker else None
+        track = live.track
+        cmd = live.command
+        return {
+            **self.supervisor.snapshot(self.clock()),
+            "box_xywh_px": list(track.box_xywh) if track else None,
+            "score": track.score if track else None,
+            "lost": track.lost if track else None,
+            "tracker_fps": round(stats.fps, 2) if stats else None,
+            "tracker_latency_ms_p50": round(stats.infer_ms_p50, 1) if stats else None,
+            "command": {
+                "forward_m_s": cmd.forward_m_s,
+                "right_m_s": cmd.right_m_s,
+                "down_m_s": cmd.down_m_s,
+                "yaw_rate_deg_s": cmd.yaw_rate_deg_s,
+            },
+            "sending_setpoints": live.sending,
+            "range_m": live.estimate.range_m if live.estimate else None,
+            "telemetry": {
+                "connected": tel.connected,
+                "armed": tel.armed,
+                "in_air": tel.in_air,
+                "flight_mode": tel.flight_mode.value,
+                "height_m": round(tel.height_m, 2),
+                "north_m": round(tel.north_m, 2),
+                "east_m": round(tel.east_m, 2),
+                "yaw_deg": round(tel.yaw_deg, 1),
+                "battery_pct": tel.battery_remaining_pct,
+            },
+        }
+
+    async def _preview_loop(self) -> None:
+        while True:
+            await asyncio.sleep(1.0 / max(0.1, self.config.mqtt.preview_hz))
+            frame = self.pump.latest if self.pump else None
+            if frame is None or not self.mqtt.connected:
+                continue
+            jpeg = await asyncio.to_thread(self._preview_jpeg, frame)
+            if jpeg is not None:
+                await self.mqtt.publish_preview(
+                    jpeg, self.mqtt.frame_ts_of(frame.t_capture_s), frame.width_px, frame.height_px
+                )
+
+    def _preview_jpeg(self, frame: Frame) -> bytes | None:
+        track = self.live.track
+        img = annotate_frame(
+            frame.image_bgr, self.state, track.box_xywh if track else None,
+            track.score if track else None, self.live.command, self.world_time_s(),
+        )  # fmt: skip
+        img = cv2.resize(img, (320, int(320 * frame.height_px / frame.width_px)))
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 70])
+        return buf.tobytes() if ok else None
+
+    async def _status_loop(self) -> None:
+        while True:
+            await asyncio.sleep(0.5)
+            s = self.state_dict()
+            tel = s["telemetry"]
+            line = (
+                f"\r[{self.world_time_s():6.1f}s] {s['state']:<9} "
+                f"mode {tel['flight_mode']:<9} h {tel['height_m']:5.1f} m  "
+                f"range {fmt(s['range_m'], '5.1f')} m  score {fmt(s['score'], '4.2f')}  "
+                f"trk {fmt(s['tracker_fps'], '4.1f')} fps  "
+                f"cmd fwd {s['command']['forward_m_s']:+4.1f} "
+                f"yaw {s['command']['yaw_rate_deg_s']:+5.1f}"
+            )
+            sys.stderr.write(line.ljust(110))
+            sys.stderr.flush()
+
+    async def _stopper(self) -> None:
+        duration = self.options.duration_s
+        if duration is not None:
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self.stop_event.wait(), duration)
+            self.request_stop(f"duration {duration:g} s reached")
+        else:
+            await self.stop_event.wait()
+        _log.info("stopping: %s", self._stop_reason)
+        raise _Stop()
+
+    def _install_signal_handlers(self) -> None:
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            with contextlib.suppress(NotImplementedError, RuntimeError):
+                loop.add_signal_handler(sig, self.request_stop, f"signal {sig.name}")
+
+    def _write_annotated(self, frame: Frame) -> None:
+        if self._video is None:
+            return
+        track = self.live.track
+        self._video.write(
+            annotate_frame(
+                frame.image_bgr, self.state, track.box_xywh if track else None,
+                track.score if track else None, self.live.command, self.world_time_s(),
+            )
+        )  # fmt: skip
+
+    def _sample(self, now: float, tel: Telemetry, frame: Frame | None) -> None:
+        truth = None
+        if frame is not None and hasattr(self.source, "truth_for"):
+            truth = self.source.truth_for(frame.index)  # type: ignore[union-attr]
+        target_ne = None
+        distance = None
+        centring = None
+        if truth is not None:
+            pos = truth.target_position_ned_m
+            target_ne = (float(pos[0]), float(pos[1]))
+            distance = math.hypot(target_ne[0] - tel.north_m, target_ne[1] - tel.east_m)
+            if frame is not None and frame.index != self._last_truth_frame:
+                self._last_truth_frame = frame.index
+                centring = self.metrics.on_frame_truth(
+                    self.state, truth.box_xywh_px, frame.width_px, frame.height_px
+                )
+        self.metrics.add_sample(
+            TrajectorySample(
+                t_s=now - self._start_s,
+                state=self.state,
+                drone_ne_m=(tel.north_m, tel.east_m),
+                drone_height_m=tel.height_m,
+                target_ne_m=target_ne,
+                distance_m=distance,
+                centring_error_norm=centring,
+                estimated_range_m=self.live.estimate.range_m if self.live.estimate else None,
+            )
+        )
+
+    def _record_result(self, update: TrackUpdate, estimate: TargetEstimate | None) -> None:
+        if self.recorder is None:
+            return
+        self.recorder.record_result(
+            update.frame_index,
+            track=update,
+            estimate=estimate,
+            command=self.live.raw_command,
+            safe_command=self.live.command,
+            state=self.state,
+        )
+
+    def _drain_transitions(self) -> None:
+        for tr in self.supervisor.pop_transitions():
+            self.metrics.on_state(tr.t_s - self._start_s, tr.to_state)
+            if self.recorder is not None:
+                self.recorder.record_transition(tr.from_state, tr.to_state, tr.reason, tr.t_s)
+            if self.options.status_line:
+                sys.stderr.write("\n")
+            _log.info("state %s -> %s (%s)", tr.from_state.value, tr.to_state.value, tr.reason)
+
+    def _fault(self, where: str, detail: str) -> None:
+        _log.error("%s: %s", where, detail)
+        self.faults.append(f"{where}: {detail}")
+        if self.recorder is not None:
+            self.recorder.record_fault(where, detail)
+
+    def _finish(self) -> dict[str, Any]:
+        end = self.clock() - self._start_s
+        summary: dict[str, Any] = self.metrics.summary(end)
+        stats = self.worker.stats() if self.worker else None
+        summary.update(
+            {
+                "duration_s": round(end, 2),
+                "stop_reason": self._stop_reason,
+                "config_digest": config_digest(self.config),
+                "config_version": self.config.version,
+                "tracker": weights_identity(self.config.tracker),
+                "tracker_fps": stats.fps if stats else None,
+                "tracker_infer_ms_p50": stats.infer_ms_p50 if stats else None,
+                "frames_pumped": self.pump.frames if self.pump else 0,
+                "frames_skipped_by_tracker": stats.frames_skipped if stats else 0,
+                "watchdog_trips": self.deadman.trips,
+                "faults": self.faults,
+                "transitions": [
+                    {
+                        "t_s": round(tr.t_s - self._start_s, 3),
+                        "from": tr.from_state.value,
+                        "to": tr.to_state.value,
+                        "reason": tr.reason,
+                    }
+                    for tr in self.supervisor.transitions
+                ],
+            }
+        )
+        if self.recorder is not None:
+            summary["recording"] = str(self.recorder.flight_dir)
+        out = self.options.out_dir
+        if out is not None:
+            write_summary(out / "summary.json", summary)
+            write_trajectory_plot(
+                out / "trajectory.png",
+                self.metrics.samples,
+                self.config.controller.follow_distance_m,
+            )
+        return summary
+
+
+class _Stop(Exception):
+    """Ends the task group for a safe shutdown."""
+
+
+def fmt(value: float | None, spec: str) -> str:
+    """A number formatted, or dashes when unknown."""
+    return "-" if value is None else format(value, spec)
+
+
+def frame_size_of(frame: Frame | None, scenario: Any) -> tuple[int, int]:
+    """(width, height) of the frames the boxes refer to."""
+    if frame is not None:
+        return frame.width_px, frame.height_px
+    cam = scenario.camera
+    return int(cam.width_px), int(cam.height_px)

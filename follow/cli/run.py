@@ -1,0 +1,77 @@
+"""``follow run``: the main job. With no config it flies the embedded sim default."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+_log = logging.getLogger(__name__)
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``run`` subcommand."""
+    p = subparsers.add_parser(
+        "run",
+        help="follow a target (default: the embedded sim, configs/sim.yaml)",
+        description="Run the follow-me companion. With no --config it starts the sim "
+        "vehicle and the sim camera, takes off, selects the scenario's target, follows "
+        "it and lands at the end.",
+    )
+    from follow.config import add_config_arguments
+
+    add_config_arguments(p)
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop after S seconds of following time (default: until SIGINT)",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("runs/latest"),
+        metavar="DIR",
+        help="where the MP4, the plot and summary.json go (default: runs/latest)",
+    )
+    p.add_argument(
+        "--wait-select",
+        action="store_true",
+        help="wait for an operator's MQTT select instead of selecting by itself",
+    )
+    p.add_argument("--no-video", action="store_true", help="do not write the annotated MP4")
+    p.add_argument("--no-status", action="store_true", help="no live status line")
+    p.set_defaults(handler=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from follow.app.runtime import AppOptions, FollowApp
+    from follow.config import load_config_or_exit
+
+    config = load_config_or_exit(args.config, args.overrides)
+    if args.wait_select and not config.mqtt.enabled:
+        _log.warning("--wait-select without mqtt.enabled: nobody can select; enabling MQTT")
+        config = config.model_copy(
+            update={"mqtt": config.mqtt.model_copy(update={"enabled": True})}
+        )
+    options = AppOptions(
+        out_dir=args.out,
+        duration_s=args.duration,
+        wait_select=args.wait_select,
+        status_line=not args.no_status,
+        write_video=not args.no_video,
+    )
+    summary = asyncio.run(FollowApp(config, options).run())
+    print()
+    keys = (
+        "state_durations_s", "track_losses", "distance_error_rms_m",
+        "target_in_central_30pct_share", "setpoint_rate_hz", "setpoint_largest_gap_ms",
+        "frame_to_setpoint_latency_ms_p50", "frame_to_setpoint_latency_ms_p95", "peak_rss_mb",
+    )  # fmt: skip
+    print(json.dumps({k: summary.get(k) for k in keys}, indent=1, default=str))
+    print(f"outputs in {args.out}/ (follow.mp4, trajectory.png, summary.json)")
+    return 0 if not summary.get("faults") else 1

@@ -1,0 +1,111 @@
+"""Helpers for the app's closed-loop tests: the real sim vehicle, the real MAVSDK core
+and (where asked) a real mosquitto, each on its own free port."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import socket
+import time
+from collections.abc import AsyncIterator, Callable
+from pathlib import Path
+from typing import Any
+
+from follow.app.runtime import AppOptions, FollowApp
+from follow.config import AppConfig, load_config
+from follow.types import FollowState
+
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def scenario_path(name: str) -> str:
+    """Absolute path of a shipped scenario file."""
+    return str(REPO_ROOT / "configs" / "scenarios" / f"{name}.yaml")
+
+
+def free_udp_port() -> int:
+    """A UDP port nobody on 127.0.0.1 uses right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def app_config(*overrides: str, mqtt_port: int | None = None) -> AppConfig:
+    """The default sim config on a private MAVLink port (and broker), plus overrides."""
+    port = free_udp_port()
+    base = [
+        f"sim.api_port={port}",
+        f"flight.url=udpin://127.0.0.1:{port}",
+        "flight.land_on_exit=false",
+    ]
+    if mqtt_port is not None:
+        base += ["mqtt.enabled=true", "mqtt.host=127.0.0.1", f"mqtt.port={mqtt_port}"]
+    return load_config(None, [*base, *overrides])
+
+
+@contextlib.asynccontextmanager
+async def running_app(
+    config: AppConfig, options: AppOptions | None = None, ready_timeout_s: float = 90.0
+) -> AsyncIterator[tuple[FollowApp, asyncio.Task[dict[str, Any]]]]:
+    """Start ``FollowApp.run`` in a task; yield once it flies; stop it safely at the end."""
+    app = FollowApp(config, options or AppOptions(install_signal_handlers=False))
+    task = asyncio.create_task(app.run())
+    ready = asyncio.create_task(app.ready.wait())
+    done, _ = await asyncio.wait({task, ready}, timeout=ready_timeout_s,
+                                 return_when=asyncio.FIRST_COMPLETED)  # fmt: skip
+    if task in done:
+        ready.cancel()
+        task.result()  # raises what went wrong
+        raise AssertionError("the app ended before it was ready")
+    if ready not in done:
+        ready.cancel()
+        app.request_stop("test: not ready in time")
+        await asyncio.wait_for(task, 60.0)
+        raise AssertionError(f"the app was not ready in {ready_timeout_s} s")
+    try:
+        yield app, task
+    finally:
+        app.request_stop("test finished")
+        await asyncio.wait_for(asyncio.shield(task), 90.0)
+
+
+async def wait_until(
+    predicate: Callable[[], bool], timeout_s: float, what: str, poll_s: float = 0.02
+) -> float:
+    """Wait for ``predicate``; the monotonic time it became true."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+        await asyncio.sleep(poll_s)
+    return time.monotonic()
+
+
+async def wait_for_state(app: FollowApp, state: FollowState, timeout_s: float) -> float:
+    """Wait for the follow state; the transition time on the app's clock."""
+    await wait_until(lambda: app.state == state, timeout_s, f"state {state.value}")
+    times = [tr.t_s for tr in app.supervisor.transitions if tr.to_state == state]
+    return times[-1]
+
+
+def transition_times(app: FollowApp, state: FollowState) -> list[float]:
+    """Every time the app entered ``state``."""
+    return [tr.t_s for tr in app.supervisor.transitions if tr.to_state == state]
+
+
+def visible_truth_box(app: FollowApp) -> tuple[Any, tuple[float, float, float, float]] | None:
+    """The newest frame and the target's true box in it (the operator's eyes)."""
+    frame = app.pump.latest if app.pump else None
+    if frame is None:
+        return None
+    truth = app.source.truth_for(frame.index)  # type: ignore[union-attr]
+    if truth is None or truth.box_xywh_px is None or truth.visible_fraction < 0.8:
+        return None
+    return frame, truth.box_xywh_px
+
+
+def command_payload(request_id: str, **fields: Any) -> bytes:
+    """A versioned command body."""
+    return json.dumps({"v": 1, "request_id": request_id, **fields}).encode()
