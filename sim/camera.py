@@ -297,14 +297,18 @@ class SimCamera:
         for it, occ in zip(self._static, self.world.occluders, strict=True):
             overhead = occ.bottom_m >= max(_OVERHEAD_MIN_M, self._tallest_mover_m)
             above = -cam[2] > occ.top_m
-            trunk = [p for p in occ.prisms if p.z0_m <= 0.0] if occ.kind == "tree" else []
             depth = float(np.linalg.norm(cam - occ.centre_ned_m))
-            if overhead and above and occ.kind == "tree":
-                # The trunk stands on the ground; the crown hangs over.
-                items.append(DrawItem(trunk, [], depth, 0, "occluder", it.index))
-                items.append(DrawItem([], it.crowns, depth, 1, "occluder", it.index))
-            elif overhead and above:
-                items.append(DrawItem(it.prisms, it.crowns, depth, 1, "occluder", it.index))
+            if overhead and above:
+                # Trunks, posts and pillars stand on the ground among the targets; the
+                # crown, roof or deck hangs over them and is drawn after everything below.
+                for prism in (p for p in occ.prisms if p.z0_m <= 0.0):
+                    centre = np.array(
+                        [*prism.footprint_ne_m.mean(axis=0), -0.5 * (prism.z0_m + prism.z1_m)]
+                    )
+                    d = float(np.linalg.norm(cam - centre))
+                    items.append(DrawItem([prism], [], d, 0, "occluder", it.index))
+                hanging = [p for p in occ.prisms if p.z0_m > 0.0]
+                items.append(DrawItem(hanging, it.crowns, depth, 1, "occluder", it.index))
             else:
                 items.append(DrawItem(it.prisms, it.crowns, depth, 0, "occluder", it.index))
         return items

@@ -1,4 +1,4 @@
-# A car drives a road loop at 10-15 m/s, under a bridge, past trees.
+# A car drives a road loop at 10-15 m/s (stopping now and then), under a bridge, past trees.
 name: car_road
 seed: 37
 duration_s: 60
@@ -40,7 +40,7 @@ distractors:
       speed_m_s: 11
       loop: true
 occluders:
-  - {kind: bridge, centre_ne_m: [130, 40], size_m: [12, 30], height_m: 6, yaw_deg: 90}
+  - {kind: bridge, centre_ne_m: [130, 40], size_m: [30, 10], height_m: 6, yaw_deg: 0}
   - {kind: tree, centre_ne_m: [60, 6], size_m: [7, 7], height_m: 9}
   - {kind: tree, centre_ne_m: [75, -7], size_m: [6, 6], height_m: 8}
 wind: {mean_north_m_s: 2.0, mean_east_m_s: 0.0, gust_std_m_s: 1.0, gust_tau_s: 3.0}
