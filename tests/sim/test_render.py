@@ -113,7 +113,8 @@ def test_same_seed_same_frames_and_call_order_does_not_matter() -> None:
 
 def test_a_tree_crown_lowers_the_visible_fraction() -> None:
     path = {"type": "waypoints", "points_ne_m": [[16, -6], [16, 6]], "speed_m_s": 1.0}
-    tree = {"kind": "tree", "centre_ne_m": [16.5, 0.0], "size_m": [3.0, 3.0], "height_m": 5.0}
+    # The crown hangs in front of the person (between it and the camera), above its legs.
+    tree = {"kind": "tree", "centre_ne_m": [15.0, 0.0], "size_m": [3.0, 3.0], "height_m": 5.0}
     clear = SimCamera(_scenario([{"kind": "person", "motion": path}]))
     shaded = SimCamera(_scenario([{"kind": "person", "motion": path}], occluders=[tree]))
     t_under = 6.0  # the person is at east = 0, under the crown
@@ -261,3 +262,11 @@ def test_truth_matches_projection_for_an_unstabilised_tilted_camera() -> None:
     expected = cam.camera.box_corners_px(cam.world.target_box_corners_ned(t), pose)
     assert truth.box_xywh_px is not None and expected is not None
     np.testing.assert_allclose(truth.box_xywh_px, expected, atol=1e-3)
+
+
+def test_a_tree_behind_the_target_hides_nothing() -> None:
+    path = {"type": "waypoints", "points_ne_m": [[16, -6], [16, 6]], "speed_m_s": 1.0}
+    tree = {"kind": "tree", "centre_ne_m": [19.0, 0.0], "size_m": [3.0, 3.0], "height_m": 5.0}
+    cam = SimCamera(_scenario([{"kind": "person", "motion": path}], occluders=[tree]))
+    truth = cam.render(Pose(0.0, 0.0, -10.0), 6.0).truth
+    assert truth.visible_fraction == pytest.approx(1.0)
