@@ -104,6 +104,10 @@ class SimCamera:
         self._noise = NoiseBank(cam.width_px, cam.height_px, cam.noise_std, scenario.seed)
         self._haze_img = np.empty((cam.height_px, cam.width_px, 3), np.uint8)
         self._haze_img[:] = _HAZE_BGR.astype(np.uint8)
+        self._textures = [
+            _surface_texture(m.look.kind, np.random.default_rng([scenario.seed, 21, i]))
+            for i, m in enumerate(self.world.movers)
+        ]
         self._static = [self._occluder_item(i) for i in range(len(self.world.occluders))]
         self._tallest_mover_m = max((m.look.size_m[2] for m in self.world.movers), default=2.0)
 
@@ -138,8 +142,8 @@ class SimCamera:
         for p in order:
             if p.bbox is None or not self._on_screen(p.bbox):
                 continue
-            if p.item.role != "occluder" and exposure > 0:
-                self._draw_blurred_mover(img, p, pose, t_s, exposure, sun)
+            if p.item.role != "occluder":
+                self._draw_mover(img, p, pose, t_s, exposure, sun)
             else:
                 draw_item(img, p, self.camera, pose, sun)
         t3 = time.perf_counter()
@@ -337,7 +341,10 @@ class SimCamera:
             dark = cv2.convertScaleAbs(roi, alpha=_SHADOW_GAIN)
             cv2.copyTo(dark, mask, roi)
 
-    def _draw_blurred_mover(
+    def _mover_of(self, p: ProjectedItem) -> int:
+        return p.item.index + (0 if p.item.role == "target" else len(self.world.targets))
+
+    def _draw_mover(
         self,
         img: np.ndarray,
         p: ProjectedItem,
@@ -346,17 +353,18 @@ class SimCamera:
         exposure_s: float,
         sun: np.ndarray,
     ) -> None:
-        """Draw a mover, smeared along its own image motion during the exposure."""
-        mover = self.world.movers[
-            p.item.index + (0 if p.item.role == "target" else len(self.world.targets))
-        ]
-        now = self.world.state_of(mover, t_s).position_ned_m
-        before = self.world.state_of(mover, t_s - exposure_s).position_ned_m
-        uv, depth = self.camera.project(np.vstack([now, before]), pose)
-        d = uv[0] - uv[1]
-        if not np.all(depth > 0.2) or not np.all(np.isfinite(d)) or math.hypot(*d) < 1.0:
-            draw_item(img, p, self.camera, pose, sun)
-            return
+        """Draw a mover with its surface texture, smeared along its own image motion
+        during the exposure."""
+        k = self._mover_of(p)
+        mover = self.world.movers[k]
+        d = np.zeros(2)
+        if exposure_s > 0:
+            now = self.world.state_of(mover, t_s).position_ned_m
+            before = self.world.state_of(mover, t_s - exposure_s).position_ned_m
+            uv, depth = self.camera.project(np.vstack([now, before]), pose)
+            if np.all(depth > 0.2) and np.all(np.isfinite(uv)):
+                d = uv[0] - uv[1]
+        blur = math.hypot(*d) >= 1.0
         assert p.bbox is not None
         pad = math.ceil(math.hypot(*d)) + 2
         x0 = max(0, math.floor(p.bbox[0]) - pad)
@@ -369,6 +377,14 @@ class SimCamera:
         layer = roi.copy()
         off = np.array([x0, y0], float)
         draw_item(layer, p, self.camera, pose, sun, off)
+        drawn = cv2.absdiff(layer, roi).max(axis=2) > 0
+        if drawn.any():
+            tex = cv2.resize(self._textures[k], (x1 - x0, y1 - y0), interpolation=cv2.INTER_LINEAR)
+            textured = layer[drawn].astype(np.float32) * tex[drawn][:, None]
+            layer[drawn] = np.clip(textured, 0, 255).astype(np.uint8)
+        if not blur:
+            roi[:] = layer
+            return
         mask = np.zeros(roi.shape[:2], np.float32)
         for poly in p.silhouettes():
             pts = np.round((poly - off) * 16).astype(np.int32)
@@ -522,6 +538,22 @@ class SimCamera:
             return 0.0, 0.0
         d = uv_now[0] - uv_then[0]
         return float(d[0]), float(d[1])
+
+
+_TEXTURE_CONTRAST = {"person": 0.14, "cyclist": 0.1, "car": 0.05, "boat": 0.05}
+
+
+def _surface_texture(kind: str, rng: np.random.Generator) -> np.ndarray:
+    """A small gain pattern (24, 24) around 1: fabric stripes or paint grain, per mover."""
+    n = 24
+    yy, xx = np.mgrid[0:n, 0:n].astype(np.float32)
+    angle = rng.uniform(0, np.pi)
+    period = rng.uniform(2.5, 8.0)
+    stripes = np.sin(2 * np.pi * (xx * np.cos(angle) + yy * np.sin(angle)) / period)
+    grain = rng.standard_normal((n, n)).astype(np.float32)
+    a = _TEXTURE_CONTRAST[kind]
+    weight = rng.uniform(0.0, 1.0)
+    return (1.0 + a * (weight * stripes + (1 - weight) * 0.6 * grain)).astype(np.float32)
 
 
 def _sky_rows(rows_above_horizon: np.ndarray, height_px: int) -> np.ndarray:

@@ -201,22 +201,27 @@ def _field(
 
 
 def _parcels(n: int, size_m: float, rng: np.random.Generator) -> np.ndarray:
-    """Periodic Voronoi parcel ids (n, n) int32, parcels of about 30 m."""
+    """Periodic Voronoi parcel ids (n, n) int32, parcels of about 30 m, by a distance
+    transform over the tile with a wrapped margin of seeds around it."""
     k = max(4, round((size_m / 30.0) ** 2))
     seeds = rng.uniform(0, 1, size=(k, 2))
-    coarse = max(16, n // 4)
-    g = (np.arange(coarse) + 0.5) / coarse
-    gy, gx = np.meshgrid(g, g, indexing="ij")
-    best = np.full((coarse, coarse), np.inf)
-    ids = np.zeros((coarse, coarse), np.int32)
-    for i, (sy, sx) in enumerate(seeds):
-        dy = np.abs(gy - sy)
-        dx = np.abs(gx - sx)
-        d = np.minimum(dy, 1 - dy) ** 2 + np.minimum(dx, 1 - dx) ** 2
-        closer = d < best
-        best[closer] = d[closer]
-        ids[closer] = i
-    return cv2.resize(ids, (n, n), interpolation=cv2.INTER_NEAREST)
+    margin = n // 4 if n >= 1024 else n
+    side = n + 2 * margin
+    src = np.ones((side, side), np.uint8)
+    placed: list[tuple[int, int, int]] = []
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            for i, (sy, sx) in enumerate(seeds):
+                y = int(sy * n) + dy * n + margin
+                x = int(sx * n) + dx * n + margin
+                if 0 <= y < side and 0 <= x < side:
+                    src[y, x] = 0
+                    placed.append((y, x, i))
+    _, labels = cv2.distanceTransformWithLabels(src, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+    lut = np.zeros(int(labels.max()) + 1, np.int32)
+    for y, x, i in placed:
+        lut[labels[y, x]] = i
+    return lut[labels[margin : margin + n, margin : margin + n]]
 
 
 def _ne_to_px(points_ne: np.ndarray, cfg: WorldConfig, texel: float) -> np.ndarray:
