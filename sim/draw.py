@@ -129,23 +129,24 @@ def _draw_prism(
 ) -> None:
     fp = prism.footprint_ne_m
     k = len(fp)
+    nxt = np.concatenate([fp[1:], fp[:1]])
+    edge = nxt - fp
     # Signed area with north as x and east as y; outward normals flip with its sign.
-    area = 0.5 * float(np.sum(fp[:, 0] * np.roll(fp[:, 1], -1) - np.roll(fp[:, 0], -1) * fp[:, 1]))
+    area = 0.5 * float(np.sum(fp[:, 0] * nxt[:, 1] - nxt[:, 0] * fp[:, 1]))
     sign = 1.0 if area > 0 else -1.0
-    centre_h = 0.5 * (prism.z0_m + prism.z1_m)
-    for i in range(k):
+    normals = sign * np.column_stack([edge[:, 1], -edge[:, 0]])
+    length = np.hypot(normals[:, 0], normals[:, 1])
+    mids = 0.5 * (fp + nxt)
+    facing = (
+        normals[:, 0] * (cam_pos[0] - mids[:, 0]) + normals[:, 1] * (cam_pos[1] - mids[:, 1])
+    ) > 0  # side normals are horizontal, so the face's height does not matter
+    unit = normals / np.maximum(length, 1e-12)[:, None]
+    light = _AMBIENT + _DIFFUSE * np.maximum(0.0, unit @ sun[:2])
+    colour = np.asarray(prism.colour_bgr)
+    for i in np.nonzero(facing & (length > 1e-9))[0]:
         j = (i + 1) % k
-        edge = fp[j] - fp[i]
-        normal = sign * np.array([edge[1], -edge[0], 0.0])
-        norm = float(np.hypot(normal[0], normal[1]))
-        if norm < 1e-9:
-            continue
-        normal /= norm
-        mid = np.array([0.5 * (fp[i, 0] + fp[j, 0]), 0.5 * (fp[i, 1] + fp[j, 1]), -centre_h])
-        if normal @ (cam_pos - mid) <= 0:
-            continue
-        face = uv[[i, j, k + j, k + i]]
-        _fill(img, face, _shade(prism.colour_bgr, normal, sun, 1.0), offset)
+        c = np.minimum(255.0, colour * light[i])
+        _fill(img, uv[[i, j, k + j, k + i]], (float(c[0]), float(c[1]), float(c[2])), offset)
     top_visible = cam_pos[2] < -prism.z1_m
     if top_visible:
         _fill(img, uv[k:], _shade(prism.colour_bgr, np.array([0.0, 0.0, -1.0]), sun, 1.08), offset)
