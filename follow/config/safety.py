@@ -99,6 +99,18 @@ class SafetyConfig(Section):
         description="The dead-man watchdog stops the vehicle when the control loop misses "
         "its deadline by more than this (s).",
     )
+    estimate_timeout_s: float = Field(
+        default=0.6,
+        gt=0.0,
+        le=10.0,
+        description="No valid target estimate for this long while following: LOST (s).",
+    )
+    offboard_confirm_s: float = Field(
+        default=3.0,
+        gt=0.0,
+        le=30.0,
+        description="The vehicle must report OFFBOARD within this after engage, else HOLD (s).",
+    )
     min_battery_pct: float = Field(
         default=20.0,
         ge=0.0,
@@ -114,9 +126,9 @@ class SafetyConfig(Section):
     @model_validator(mode="after")
     def _ordered(self) -> SafetyConfig:
         if self.max_height_m <= self.min_height_m:
-            raise ValueError("max_height_m must be above min_height_m")
+            raise ValueError("max_height_m: must be above min_height_m")
         if self.lost_abort_s < self.lost_hold_s:
-            raise ValueError("lost_abort_s must not be shorter than lost_hold_s")
+            raise ValueError("lost_abort_s: must not be shorter than lost_hold_s")
         if self.camera_stall_hold_s < self.camera_stall_s:
-            raise ValueError("camera_stall_hold_s must not be shorter than camera_stall_s")
+            raise ValueError("camera_stall_hold_s: must not be shorter than camera_stall_s")
         return self

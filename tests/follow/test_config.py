@@ -189,7 +189,7 @@ def test_cross_section_rules() -> None:
         load_config(None, ["safety.lost_abort_s=1", "safety.lost_hold_s=3"])
 
 
-def test_cli_helper_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+def test_load_config_or_exit_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as info:
         load_config_or_exit(None, ["safety.geofence_radius_m=oops"])
     assert info.value.code == 2
@@ -251,3 +251,31 @@ def test_every_field_is_documented_and_numbers_are_bounded() -> None:
             if numeric and name != "uri":
                 bounded = [m for m in info.metadata if hasattr(m, "le") or hasattr(m, "lt")]
                 assert bounded, f"{model.__name__}.{name} has no upper bound"
+
+
+def test_cli_config_prints_the_resolved_config(capsys: pytest.CaptureFixture[str]) -> None:
+    from follow.cli import main
+
+    assert main(["config", "--set", "controller.follow_distance_m=9", "--json"]) == 0
+    out = capsys.readouterr().out
+    assert '"follow_distance_m": 9.0' in out
+
+
+def test_cli_config_error_exits_2_and_names_the_field(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from follow.cli import main
+
+    path = _write(tmp_path, "flight:\n  setpoint_hz: 5\n")
+    with pytest.raises(SystemExit) as info:
+        main(["config", "--config", str(path)])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert f"{path}:2: flight.setpoint_hz" in err
+
+
+def test_cross_field_errors_name_the_field_and_line(tmp_path: Path) -> None:
+    path = _write(tmp_path, "safety:\n  min_height_m: 50\n  max_height_m: 40\n")
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert f"{path}:3: safety.max_height_m: must be above min_height_m" in str(info.value)
