@@ -203,6 +203,16 @@ class MulticopterState:
         """Height above the ground plane."""
         return -self.down_m
 
+    @property
+    def armed(self) -> bool:
+        """Motors running (the autopilot's armed state)."""
+        return self.motors_on
+
+    @property
+    def landed(self) -> bool:
+        """Resting on the ground (the commander adds the land-detector delay)."""
+        return self.on_ground
+
 
 def _clip(value: float, limit: float) -> float:
     return max(-limit, min(limit, value))
@@ -429,7 +439,8 @@ class Multicopter:
             decay = math.exp(-dt_s / c.altitude_drift_tau_s)
             kick = c.altitude_drift_std_m_s * math.sqrt(1.0 - decay * decay)
             self._drift_m_s = self._drift_m_s * decay + kick * float(self._rng.standard_normal())
-            vd += self._drift_m_s
+            if not self.on_ground:  # the bias never lifts the vehicle off by itself
+                vd += self._drift_m_s
         return max(-climb, min(descent, vd))
 
     def _step_yaw(self, t: ControlTarget, dt_s: float) -> None:
