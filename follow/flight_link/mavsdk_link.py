@@ -408,6 +408,17 @@ class MavsdkFlightLink:
                 raise FlightLinkCommandError("emergency_hold", _result_name(exc), str(exc)) from exc
             return "hold"
 
+    async def stop_setpoints(self) -> None:
+        """Stop our setpoints and command no mode: the pilot has taken the vehicle.
+
+        Sends a zero setpoint (so whatever MAVSDK still resends is zero) and forgets
+        offboard, so that ``close`` will not command Hold either. MAVSDK's own 20 Hz
+        resend stops once the vehicle's heartbeat no longer shows OFFBOARD. Never calls
+        ``offboard.stop()``, which would command Hold and fight the pilot.
+        """
+        self._offboard_active = False
+        await self.send(VelocityCommand.zero())
+
     async def stop_offboard(self) -> None:
         """Stop offboard: MAVSDK stops streaming and commands Hold."""
         offboard = self._require(self._offboard)

@@ -63,6 +63,10 @@ class FlightLink(Protocol):
         """Leave offboard; the autopilot holds."""
         ...
 
+    async def stop_setpoints(self) -> None:
+        """Stop our setpoints without commanding any mode (the pilot has the vehicle)."""
+        ...
+
     def emergency_stop(self) -> str:
         """Zero setpoint then Hold, blocking, from any thread (works with the loop stuck)."""
         ...

@@ -202,3 +202,28 @@ def test_refused_action_becomes_our_error_with_the_cause() -> None:
     with SimVehicle(api_port=port, config=AutopilotConfig(boot_health_delay_s=0.2)):
         asyncio.run(scenario())
     assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1
+
+
+def test_stop_setpoints_commands_no_mode() -> None:
+    port = _free_udp_port()
+    vehicle = SimVehicle(api_port=port, config=AutopilotConfig(boot_health_delay_s=0.2))
+    link = MavsdkFlightLink(_config(port))
+
+    async def scenario() -> None:
+        async with link:
+            await link.start_offboard(VelocityCommand(forward_m_s=0.5))
+            assert vehicle.wait_for(lambda v: v.mode is FlightMode.OFFBOARD, 5.0) is not None
+            changes = len(vehicle.truth().mode_changes)
+            await link.stop_setpoints()
+            assert not link.offboard_active
+            assert await _until(lambda: (s := vehicle.last_setpoint()) is not None and s.vx == 0, 5)
+            await asyncio.sleep(0.5)
+            truth = vehicle.truth()
+            assert truth.mode is FlightMode.OFFBOARD  # we commanded nothing
+            assert len(truth.mode_changes) == changes
+        # Closing did not command Hold either (offboard was no longer ours); the vehicle's
+        # own offboard-loss failsafe comes only a second after the last setpoint.
+        assert vehicle.truth().mode is FlightMode.OFFBOARD
+
+    with vehicle:
+        asyncio.run(scenario())
