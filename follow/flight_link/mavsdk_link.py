@@ -34,13 +34,25 @@ from follow.flight_link.errors import (
     FlightLinkOffboardError,
 )
 from follow.flight_link.telemetry_fold import TelemetryFold
-from follow.types import Telemetry, VelocityCommand
+from follow.types import FlightMode, Telemetry, VelocityCommand
 
-__all__ = ["MavsdkFlightLink", "route_mavsdk_logs"]
+__all__ = ["PILOT_MODES", "MavsdkFlightLink", "route_mavsdk_logs"]
 
 _log = logging.getLogger(__name__)
 
 _EXIT_STEP_TIMEOUT_S = 3.0
+
+PILOT_MODES = frozenset(
+    {
+        FlightMode.MANUAL,
+        FlightMode.ALTCTL,
+        FlightMode.POSCTL,
+        FlightMode.ACRO,
+        FlightMode.STABILIZED,
+        FlightMode.RATTITUDE,
+    }
+)
+"""Modes in which a pilot flies: the link never commands a mode over them on exit."""
 
 
 _logs_routed = False
@@ -193,8 +205,12 @@ class MavsdkFlightLink:
             )
 
     async def close(self) -> None:
-        """Stop offboard if we left it on, end the streams, destroy the ``Mavsdk`` instance."""
-        if self._offboard_active:
+        """Stop offboard if we left it on, end the streams, destroy the ``Mavsdk`` instance.
+
+        Offboard left on is stopped (zero setpoint, then Hold), unless the vehicle is in
+        a pilot's mode: then no mode is commanded.
+        """
+        if self._offboard_active and self.telemetry().flight_mode not in PILOT_MODES:
             with contextlib.suppress(Exception):
                 await asyncio.wait_for(self.send(VelocityCommand.zero()), _EXIT_STEP_TIMEOUT_S)
             with contextlib.suppress(Exception):
