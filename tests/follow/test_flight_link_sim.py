@@ -227,3 +227,40 @@ def test_stop_setpoints_commands_no_mode() -> None:
 
     with vehicle:
         asyncio.run(scenario())
+
+
+def test_pilot_hold_then_stop_setpoints_ends_the_stream() -> None:
+    from pymavlink import mavutil
+
+    port, gcs_port = _free_udp_port(), _free_udp_port()
+    vehicle = SimVehicle(
+        api_port=port, gcs_port=gcs_port, config=AutopilotConfig(boot_health_delay_s=0.2)
+    )
+    link = MavsdkFlightLink(_config(port))
+
+    async def scenario() -> None:
+        async with link:
+            await link.arm()
+            await link.takeoff(3.0)
+            assert await link.wait_telemetry(lambda t: t.in_air and t.height_m > 2.5, 60.0)
+            await link.start_offboard(VelocityCommand(forward_m_s=1.0))
+            assert await link.wait_telemetry(lambda t: t.flight_mode is FlightMode.OFFBOARD, 10.0)
+            pilot = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255)
+            try:
+                assert pilot.wait_heartbeat(timeout=5) is not None
+                # The pilot's ground station commands Hold (DO_SET_MODE, PX4 main 4 sub 3).
+                pilot.mav.command_long_send(1, 1, 176, 0, 1 | 128, 4, 3, 0, 0, 0, 0)
+                assert await link.wait_telemetry(lambda t: t.flight_mode is FlightMode.HOLD, 10.0)
+            finally:
+                pilot.close()
+            await link.stop_setpoints()
+            stopped_s = time.monotonic()
+            await asyncio.sleep(4.0)  # MAVSDK ends its resend once HOLD shows (~1 s)
+            after = [r for r in vehicle.setpoint_log() if r.t_monotonic_s > stopped_s]
+            assert all(r.vx == 0.0 for r in after)
+            assert not after or after[-1].t_monotonic_s - stopped_s < 3.0
+            assert vehicle.truth().mode is FlightMode.HOLD  # the pilot's mode, left alone
+
+    with vehicle:
+        asyncio.run(scenario())
+    assert vehicle.truth().mode is FlightMode.HOLD
