@@ -22,7 +22,7 @@ EXIT_ACCEPTED, EXIT_REJECTED, EXIT_USAGE, EXIT_NO_REPLY = 0, 1, 2, 3
 
 
 def parse_numbers(text: str, count: int) -> list[float]:
-    """``"x,y,w,h"`` to ``count`` finite floats (``argparse`` type helper)."""
+    """``"x,y,w,h"`` to ``count`` finite floats (an ``argparse`` type)."""
     parts = [p.strip() for p in text.split(",")]
     if len(parts) != count:
         raise argparse.ArgumentTypeError(f"expected {count} comma-separated numbers, got {text!r}")

@@ -1,4 +1,4 @@
-"""A real mosquitto broker for tests: free loopback port, generated config, clean stop.
+"""A real mosquitto broker for tests: free loopback port, a config written per test, clean stop.
 
 ``MosquittoBroker(workdir)`` writes a config under ``workdir`` and runs
 ``/usr/sbin/mosquitto -c <conf>``; ``start()`` returns once the port accepts
