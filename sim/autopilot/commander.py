@@ -81,6 +81,7 @@ class Commander:
         self._took_off = False
         self._on_ground_since_s: float | None = start.t_s
         self._landed_since_s: float | None = None
+        self._takeoff_t_s = 0.0
         self._rtl_phase = "climb"
         self._rtl_down_m = start.down_m
         self._entry_point = (start.north_m, start.east_m, start.down_m)
@@ -163,6 +164,8 @@ class Commander:
         self._takeoff_point = (s.north_m, s.east_m, self.home_ned_m[2] - alt)
         self._hold_yaw_rad = s.yaw_rad
         self._offboard_failsafe = False
+        if self.landed_state is not LandedState.TAKEOFF:
+            self._takeoff_t_s = self.t_s
         self._set_mode(Px4Mode.TAKEOFF)
         self.landed_state = LandedState.TAKEOFF
         return MavResult.ACCEPTED
@@ -247,7 +250,7 @@ class Commander:
                 hold_east_m=e,
                 hold_down_m=d,
                 yaw_rad=self._hold_yaw_rad,
-                max_climb_m_s=self.params.get("MPC_TKO_SPEED"),
+                max_climb_m_s=self._takeoff_climb_m_s(),
             )
         if mode is Px4Mode.OFFBOARD and self._setpoint is not None:
             return self._offboard_target(self._setpoint, s)
@@ -328,6 +331,14 @@ class Commander:
             vel_down_m_s=self._land_speed(s),
             yaw_rad=self._hold_yaw_rad,
         )
+
+    def _takeoff_climb_m_s(self) -> float:
+        """MPC_TKO_SPEED, ramped up over MPC_TKO_RAMP_T as PX4's takeoff does."""
+        speed = self.params.get("MPC_TKO_SPEED")
+        ramp_s = self.params.get("MPC_TKO_RAMP_T")
+        if ramp_s <= 0.0:
+            return speed
+        return speed * min(1.0, max(0.05, (self.t_s - self._takeoff_t_s) / ramp_s))
 
     def _land_speed(self, s: MulticopterState) -> float:
         slow = self.params.get("MPC_LAND_SPEED")

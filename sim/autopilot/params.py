@@ -51,6 +51,7 @@ DEFAULT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MAV_TYPE", 2, is_int=True),
     ParamSpec("MIS_TAKEOFF_ALT", 2.5),
     ParamSpec("MPC_LAND_SPEED", 0.7),
+    ParamSpec("MPC_TKO_RAMP_T", 3.0),
     ParamSpec("MPC_TKO_SPEED", 1.5),
     ParamSpec("MPC_XY_CRUISE", 5.0),
     ParamSpec("MPC_XY_VEL_MAX", 12.0),

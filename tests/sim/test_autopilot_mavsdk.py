@@ -30,6 +30,7 @@ DYNAMICS = DynamicsConfig()
 FAST_PARAMS = {
     "MIS_TAKEOFF_ALT": TAKEOFF_ALT_M,
     "MPC_TKO_SPEED": 3.0,
+    "MPC_TKO_RAMP_T": 0.5,
     "MPC_LAND_SPEED": 1.5,
     "RTL_RETURN_ALT": TAKEOFF_ALT_M + 1.0,
     "COM_OF_LOSS_T": OFFBOARD_LOSS_S,
@@ -96,7 +97,9 @@ async def _wait_stopped(mav: MavsdkSession, timeout_s: float = 5.0) -> Any:
 def test_mavsdk_connects(flight: Flight) -> None:
     flight.session = flight.run(MavsdkSession.connect(flight.port))
     assert flight.session.connect_s < 5.0
-    assert flight.vehicle.links["api"].received_count > 0  # it heard MAVSDK's heartbeat
+    # MAVSDK answers on the vehicle's link (its heartbeat, then its requests).
+    api = flight.vehicle.links["api"]
+    assert flight.vehicle.wait_for(lambda _: api.received_count > 0, 5) is not None
 
 
 def test_health_becomes_ok(flight: Flight) -> None:

@@ -27,7 +27,12 @@ DT_S = 0.01
 
 
 def _commander(params: dict[str, float] | None = None, **config: object) -> Commander:
-    base = {"MPC_TKO_SPEED": 3.0, "MPC_LAND_SPEED": 1.5, "RTL_RETURN_ALT": 6.0}
+    base = {
+        "MPC_TKO_SPEED": 3.0,
+        "MPC_TKO_RAMP_T": 0.5,
+        "MPC_LAND_SPEED": 1.5,
+        "RTL_RETURN_ALT": 6.0,
+    }
     cfg = AutopilotConfig(boot_health_delay_s=0.0, **config)  # type: ignore[arg-type]
     return Commander(Multicopter(seed=3), ParamStore(base | (params or {})), cfg)
 
