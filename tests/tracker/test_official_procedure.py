@@ -16,7 +16,7 @@ def model():
 
 
 def test_fp32_matches_official_procedure_over_a_sequence_with_padding(model) -> None:
-    frames, box = moving_sequence(22, seed=5)
+    frames, box = moving_sequence(21, seed=5)  # init + 20 tracked frames
     ours = SiamAPNTracker(model, TrackerConfig(precision="fp32"))
     reference = OfficialReference(model)
     ours.init(frames[0], box)
