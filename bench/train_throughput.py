@@ -10,6 +10,7 @@ sampler's own cost per pair. Prints medians.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -36,7 +37,11 @@ def main() -> None:
     args = p.parse_args()
     tmp = Path(tempfile.mkdtemp())
     data = write_synthetic_got10k(tmp / "data", sequences=3, frames=6)
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, batch {args.batch}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(
+        f"torch {torch.__version__}, {torch.get_num_threads()} threads, batch {args.batch}, "
+        f"backbone {'trained' if args.unfrozen else 'frozen'}, load average {load:.1f}"
+    )
     for search in args.search:
         for precision in args.precision:
             cfg = config_from_mapping(
@@ -63,11 +68,17 @@ def main() -> None:
             batch = next(trainer._batches(0, 0))
             sample_s = (time.perf_counter() - t0) / args.batch
             trainer.train_step(batch)  # warm-up
-            times = [trainer.train_step(batch).seconds for _ in range(args.steps)]
+            times, cpu = [], []
+            for _ in range(args.steps):
+                c0 = time.process_time()
+                times.append(trainer.train_step(batch).seconds)
+                cpu.append(time.process_time() - c0)
             med = statistics.median(times)
+            cpu_med = statistics.median(cpu)
             print(
                 f"search {search} {precision:5s} step median {med:.2f} s "
                 f"(min {min(times):.2f}, max {max(times):.2f}) -> {args.batch / med:.2f} pairs/s; "
+                f"CPU {cpu_med / args.batch:.2f} core-s/pair; "
                 f"sampler {sample_s * 1000:.0f} ms/pair",
                 flush=True,
             )

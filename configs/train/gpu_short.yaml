@@ -12,7 +12,11 @@ precision: auto          # bf16 where the GPU supports it, else fp16 with loss s
 checkpoint_every_steps: 100
 log_every_steps: 10
 sources:
-  - {type: sim, path: runs/sim_export/train, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train/walking_person, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train/runner_occlusion, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train/car_road, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train/crossing_lookalikes, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train/fast_lowres, frame_range: 50}
 backbone:
   unfreeze_epoch: 0
   trainable_layers: [layer1, layer2, layer3, layer4, layer5]

@@ -18,7 +18,7 @@ sources:
   - {type: lasot, path: data/LaSOT, weight: 1.0, frame_range: 100}
   - {type: coco, path: data/coco/annotations/instances_train2017.json,
      image_dir: data/coco/train2017, weight: 1.0, frame_range: 1}
-  - {type: sim, path: runs/sim_export/train, weight: 0.5, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train/walking_person, weight: 0.5, frame_range: 50}
 model:
   pretrained_backbone: pretrained_models/alexnet-bn.pth
 backbone:

@@ -1,5 +1,5 @@
 # SiamAPN from scratch on the synthetic world, sized for a 2-core CPU in the background.
-#   follow sim export-dataset ... --out runs/sim_export/train   (GOT-10k-style folders)
+#   follow sim export-dataset --scenario S --randomise --seed 1 --out runs/sim_export/train/S
 #   follow train --config configs/train/sim_cpu.yaml            (add --resume to continue)
 # Paths are relative to the working directory (run from the repository root).
 out_dir: runs/train/sim_cpu
@@ -14,11 +14,13 @@ threads: 2
 checkpoint_every_steps: 50
 log_every_steps: 5
 export_fp16: true
+# One export per scenario (see docs/training.md for the export commands; seeds 1, held-out 9001).
 sources:
-  - type: sim
-    path: runs/sim_export/train
-    weight: 1.0
-    frame_range: 50
+  - {type: sim, path: runs/sim_export/train/walking_person, weight: 1.0, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train/runner_occlusion, weight: 1.0, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train/car_road, weight: 1.0, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train/crossing_lookalikes, weight: 1.0, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train/fast_lowres, weight: 1.0, frame_range: 50}
 model:
   weights: null
   pretrained_backbone: null

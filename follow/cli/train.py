@@ -62,6 +62,13 @@ def _hardware() -> str:
     return f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} threads"
 
 
+def _leave_process_group() -> None:
+    import torch.distributed as dist
+
+    if dist.is_available() and dist.is_initialized():
+        dist.destroy_process_group()
+
+
 def _run(args: argparse.Namespace) -> int:
     from tracker.train.errors import DatasetError, TrainConfigError, TrainError
     from tracker.train.runtime import init_distributed
@@ -88,6 +95,8 @@ def _run(args: argparse.Namespace) -> int:
     except (DatasetError, TrainError, RuntimeError) as exc:
         print(f"follow train: {exc}", file=sys.stderr)
         return 1
+    finally:
+        _leave_process_group()
     if ctx.is_main:
         weights = trainer.out_dir / "siamapn.pt"
         trainer.export_weights(

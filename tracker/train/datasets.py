@@ -135,13 +135,21 @@ def read_otb_sequence(folder: Path) -> VideoSequence:
 
 
 def find_sequence_dirs(root: Path) -> list[Path]:
-    """Sequence folders under ``root``: ``root`` itself or its children, sorted by name."""
+    """Sequence folders: ``root`` itself, its children, or their children, sorted by name."""
     root = Path(root)
     if not root.is_dir():
         raise DatasetError(f"{root}: not a directory")
     if _is_otb(root) or _is_got(root):
         return [root]
-    return sorted(p for p in root.iterdir() if p.is_dir() and (_is_otb(p) or _is_got(p)))
+    found: list[Path] = []
+    for child in sorted(p for p in root.iterdir() if p.is_dir()):
+        if _is_otb(child) or _is_got(child):
+            found.append(child)
+        else:  # one level of grouping, e.g. one export folder per scenario
+            found.extend(
+                sorted(p for p in child.iterdir() if p.is_dir() and (_is_otb(p) or _is_got(p)))
+            )
+    return found
 
 
 def _is_otb(p: Path) -> bool:

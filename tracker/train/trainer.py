@@ -278,7 +278,9 @@ class Trainer:
                     break
             if self.step % self.steps_per_epoch == 0:
                 self.save_state()
-                self.save_state(self.out_dir / f"epoch_{self.epoch:03d}.pt", keep_last=False)
+                if self.dist.is_main:
+                    done = self.epoch - 1
+                    self.export_weights(self.out_dir / f"weights_epoch_{done:03d}.pt", {})
         self.progress.close()
         return results
 
@@ -318,7 +320,7 @@ class Trainer:
             "rng": rng,
         }
 
-    def save_state(self, path: Path | None = None, keep_last: bool = True) -> Path | None:
+    def save_state(self, path: Path | None = None) -> Path | None:
         """Write the training state atomically (main process only); returns the path."""
         if not self.dist.is_main:
             return None
