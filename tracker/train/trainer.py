@@ -199,7 +199,10 @@ class Trainer:
         return siamapn_loss(outputs, static, anchor, anchors, self.cfg.loss)
 
     def train_step(self, batch: dict[str, torch.Tensor]) -> StepResult:
-        """One SGD step on ``batch``; skipped when the loss or the gradient is not finite."""
+        """One SGD step on ``batch``; skipped when the loss or the gradient is not finite.
+
+        A skipped step changes no weight and no BatchNorm statistic.
+        """
         t0 = time.perf_counter()
         self._enter_phase(self.epoch)
         self._set_modes()
@@ -208,6 +211,7 @@ class Trainer:
         for group in self.optimizer.param_groups:
             group["lr"] = lr * group["lr_mult"]
         self.optimizer.zero_grad(set_to_none=True)
+        buffers = {k: v.clone() for k, v in self.model.named_buffers()}
         losses = self.compute_losses(batch, self.step)
         total = float(losses.total.detach())
         skipped = not math.isfinite(total) or total > self.cfg.optim.max_loss
@@ -230,6 +234,10 @@ class Trainer:
                 self.scaler.update()
             else:
                 self.optimizer.step()
+        if skipped:  # a bad batch must not leave NaN in the BatchNorm statistics either
+            with torch.no_grad():
+                for k, v in self.model.named_buffers():
+                    v.copy_(buffers[k])
         result = StepResult(
             self.step,
             self.epoch,

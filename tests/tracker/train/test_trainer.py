@@ -76,3 +76,16 @@ def test_export_loads_strictly_and_matches_fp16(tmp_path: Path) -> None:
     assert torch.equal(model.state_dict()["new.cls1.weight"], ref)
     meta = torch.load(path, weights_only=True)["metadata"]
     assert meta["storage"] == "fp16" and meta["data"] == "synthetic"
+
+
+def test_non_finite_loss_skips_the_step_and_leaves_weights(tmp_path: Path) -> None:
+    trainer = Trainer(
+        _config(tmp_path, batch_size=1, pairs_per_epoch=2), tmp_path, show_progress=False
+    )
+    batch = next(trainer._batches(0, 0))
+    batch["search"] = torch.full_like(batch["search"], float("nan"))
+    before = {k: v.clone() for k, v in trainer.model.state_dict().items()}
+    result = trainer.train_step(batch)
+    assert result.skipped and trainer.step == 1
+    after = trainer.model.state_dict()
+    assert all(torch.equal(v, after[k]) for k, v in before.items())
