@@ -15,6 +15,7 @@ Label values: 1 positive, 0 negative, -1 ignored. All random choices draw from t
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 
@@ -43,6 +44,10 @@ class AnchorLabelConfig:
     loc_max_pos: int = 16
     cls2_max_neg: int = 48
     negative_prob: float = 0.05
+    # "official": the sampler's negative pairs keep their positive cls2/cls3/APN labels and
+    # cls1 draws its own independent coin (the official code). "linked": a negative pair
+    # (template of another target) gets negatives only and no APN or loc supervision.
+    negative_labels: Literal["official", "linked"] = "official"
     negative_block_cells: int = 7
     negative_count: int = 16
     centerness_ring_weight: float = 0.2
@@ -93,8 +98,13 @@ def static_targets(
     grid: AnchorGrid,
     generator: torch.Generator,
     config: AnchorLabelConfig | None = None,
+    negative_pairs: torch.Tensor | None = None,
 ) -> StaticTargets:
-    """APN target and region, cls2 and cls3 for ground-truth boxes ``(B, 4)`` x1,y1,x2,y2."""
+    """APN target and region, cls2 and cls3 for ground-truth boxes ``(B, 4)`` x1,y1,x2,y2.
+
+    ``negative_pairs`` ``(B,)`` marks pairs whose template shows another target; it only
+    matters with ``negative_labels="linked"``.
+    """
     cfg = config or AnchorLabelConfig()
     gt = gt_corners_px.float()
     batch, size = gt.shape[0], grid.size
@@ -143,6 +153,16 @@ def static_targets(
     centreness = torch.sqrt((row_ratio[:, :, None] * col_ratio[:, None, :]).clamp(min=0))
     weight = torch.where(in_core, 1.0, cfg.centerness_ring_weight)
     cls3 = torch.where(in_box, weight * centreness, torch.zeros_like(centreness))
+    if cfg.negative_labels == "linked" and negative_pairs is not None:
+        neg = negative_pairs.to(gt.device).bool()
+        anywhere = sample_from_mask(
+            torch.ones(batch, size * size, dtype=torch.bool, device=gt.device),
+            cfg.cls2_max_neg,
+            generator,
+        ).reshape(batch, size, size)
+        cls2 = torch.where(neg[:, None, None], torch.where(anywhere, 0, -1), cls2)
+        cls3 = torch.where(neg[:, None, None], torch.zeros_like(cls3), cls3)
+        shape_weight = torch.where(neg[:, None, None], torch.zeros_like(shape_weight), shape_weight)
     return StaticTargets(shape_target, shape_weight, cls2, cls3)
 
 
@@ -160,8 +180,13 @@ def anchor_targets(
     grid: AnchorGrid,
     generator: torch.Generator,
     config: AnchorLabelConfig | None = None,
+    negative_pairs: torch.Tensor | None = None,
 ) -> AnchorTargets:
-    """cls1 labels and regression targets from the APN's anchors ``(B, N, 4)`` cx,cy,w,h."""
+    """cls1 labels and regression targets from the APN's anchors ``(B, N, 4)`` cx,cy,w,h.
+
+    With ``negative_labels="linked"`` the sampler's ``negative_pairs`` ``(B,)`` replace the
+    labeller's own coin.
+    """
     cfg = config or AnchorLabelConfig()
     anchors = anchors_cxcywh_px.float()
     gt = gt_corners_px.float()
@@ -176,6 +201,12 @@ def anchor_targets(
 
     # The labeller's own negative coin: 16 random cells around the centre become negatives.
     coin = torch.rand(batch, generator=generator, device=anchors.device) < cfg.negative_prob
+    if cfg.negative_labels == "linked":
+        coin = (
+            negative_pairs.to(anchors.device).bool()
+            if negative_pairs is not None
+            else torch.zeros_like(coin)
+        )
     centre = cell_index((gt[:, :2] + gt[:, 2:]) / 2, grid).clamp(0, grid.size - 1)
     half = cfg.negative_block_cells // 2
     block_cols = _range_mask(centre[:, 0] - half, centre[:, 0] + half, grid.size)

@@ -194,8 +194,9 @@ class Trainer:
             outputs = self.net(template, search)
         gen = self._label_generator(step)
         anchors = anchors_from_shape_map(outputs.shape, self.grid)
-        static = static_targets(box, self.grid, gen, self.cfg.labels)
-        anchor = anchor_targets(anchors, box, self.grid, gen, self.cfg.labels)
+        negative = batch["negative"].to(self.device)
+        static = static_targets(box, self.grid, gen, self.cfg.labels, negative)
+        anchor = anchor_targets(anchors, box, self.grid, gen, self.cfg.labels, negative)
         return siamapn_loss(outputs, static, anchor, anchors, self.cfg.loss)
 
     def train_step(self, batch: dict[str, torch.Tensor]) -> StepResult:

@@ -158,3 +158,21 @@ def test_training_anchors_match_the_inference_anchors() -> None:
     theirs = anchors_from_shape(d.numpy(), relative=False)
     assert ours.shape == theirs.shape == (2, 441, 4)
     assert abs(ours - theirs).max() < 1e-3
+
+
+def test_linked_negative_pairs_get_only_negatives() -> None:
+    anchors, gt = _anchor_case()
+    gt2 = gt.repeat(2, 1)
+    anchors2 = anchors.repeat(2, 1, 1)
+    neg = torch.tensor([True, False])
+    cfg = AnchorLabelConfig(negative_labels="linked", negative_prob=1.0)  # coin unused
+    s = static_targets(gt2, GRID, _gen(), cfg, neg)
+    a = anchor_targets(anchors2, gt2, GRID, _gen(), cfg, neg)
+    assert (s.cls2[0] == 1).sum() == 0 and (s.cls2[0] == 0).sum() == 48
+    assert s.cls3[0].sum() == 0 and s.shape_weight[0].sum() == 0
+    assert (a.cls1[0] == 0).sum() == 16 and a.loc_weight[0].sum() == 0
+    # The positive pair keeps its labels: no labeller coin in linked mode.
+    assert (s.cls2[1] == 1).sum() > 0 and a.cls1[1, 0] == 1 and a.loc_weight[1].sum() == 1
+    # Official mode ignores the sampler's flag for cls2.
+    off = static_targets(gt2, GRID, _gen(), AnchorLabelConfig(), neg)
+    assert (off.cls2[0] == 1).sum() > 0
