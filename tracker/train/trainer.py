@@ -194,12 +194,16 @@ class Trainer:
             outputs = self.net(template, search)
         gen = self._label_generator(step)
         anchors = anchors_from_shape_map(outputs.shape, self.grid)
-        static = static_targets(box, self.grid, gen, self.cfg.labels)
-        anchor = anchor_targets(anchors, box, self.grid, gen, self.cfg.labels)
+        negative = batch["negative"].to(self.device)
+        static = static_targets(box, self.grid, gen, self.cfg.labels, negative)
+        anchor = anchor_targets(anchors, box, self.grid, gen, self.cfg.labels, negative)
         return siamapn_loss(outputs, static, anchor, anchors, self.cfg.loss)
 
     def train_step(self, batch: dict[str, torch.Tensor]) -> StepResult:
-        """One SGD step on ``batch``; skipped when the loss or the gradient is not finite."""
+        """One SGD step on ``batch``; skipped when the loss or the gradient is not finite.
+
+        A skipped step changes no weight and no BatchNorm statistic.
+        """
         t0 = time.perf_counter()
         self._enter_phase(self.epoch)
         self._set_modes()
@@ -208,6 +212,7 @@ class Trainer:
         for group in self.optimizer.param_groups:
             group["lr"] = lr * group["lr_mult"]
         self.optimizer.zero_grad(set_to_none=True)
+        buffers = {k: v.clone() for k, v in self.model.named_buffers()}
         losses = self.compute_losses(batch, self.step)
         total = float(losses.total.detach())
         skipped = not math.isfinite(total) or total > self.cfg.optim.max_loss
@@ -230,6 +235,10 @@ class Trainer:
                 self.scaler.update()
             else:
                 self.optimizer.step()
+        if skipped:  # a bad batch must not leave NaN in the BatchNorm statistics either
+            with torch.no_grad():
+                for k, v in self.model.named_buffers():
+                    v.copy_(buffers[k])
         result = StepResult(
             self.step,
             self.epoch,
@@ -278,7 +287,9 @@ class Trainer:
                     break
             if self.step % self.steps_per_epoch == 0:
                 self.save_state()
-                self.save_state(self.out_dir / f"epoch_{self.epoch:03d}.pt", keep_last=False)
+                if self.dist.is_main:
+                    done = self.epoch - 1
+                    self.export_weights(self.out_dir / f"weights_epoch_{done:03d}.pt", {})
         self.progress.close()
         return results
 
@@ -318,7 +329,7 @@ class Trainer:
             "rng": rng,
         }
 
-    def save_state(self, path: Path | None = None, keep_last: bool = True) -> Path | None:
+    def save_state(self, path: Path | None = None) -> Path | None:
         """Write the training state atomically (main process only); returns the path."""
         if not self.dist.is_main:
             return None
