@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         asyncio.run(fly(args.url, args.forward_m_s, args.duration_s))
-    except (RuntimeError, asyncio.TimeoutError) as error:
+    except (TimeoutError, RuntimeError) as error:
         print(f"failed: {error!r}", file=sys.stderr)
         return 1
     return 0

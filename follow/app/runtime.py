@@ -184,13 +184,19 @@ class FollowApp:
             from sim.scenario import load_scenario
 
             self.scenario = load_scenario(cfg.sim.scenario)
-        if cfg.sim.run_vehicle:
+        if cfg.sim.run_vehicle and cfg.sim.vehicle_in_process:
             from sim.autopilot import SimVehicle
 
             vehicle = SimVehicle.from_scenario(
                 self.scenario, api_port=cfg.sim.api_port, gcs_port=cfg.sim.gcs_port
             )
             self.vehicle = stack.enter_context(vehicle)
+        elif cfg.sim.run_vehicle:
+            from follow.app.sim_vehicle_process import SimVehicleProcess
+
+            stack.enter_context(
+                SimVehicleProcess(cfg.sim.scenario, cfg.sim.api_port, cfg.sim.gcs_port)
+            )
         self.link = MavsdkFlightLink(cfg.flight)
         await stack.enter_async_context(self.link)
         camera = self.scenario.camera_model() if cfg.camera.from_scenario else cfg.camera.model()

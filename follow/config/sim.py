@@ -21,6 +21,11 @@ class SimConfig(Section):
     run_vehicle: bool = Field(
         default=False, description="Start the sim autopilot in-process (flight.url must reach it)."
     )
+    vehicle_in_process: bool = Field(
+        default=False,
+        description="Run the sim vehicle as threads of this process (tests read its truth) "
+        "instead of a child process (`follow sim-vehicle`, like a SITL).",
+    )
     api_port: int = Field(
         default=14540,
         ge=1024,

@@ -139,7 +139,7 @@ class MqttLink:
         """Wait until connected; False on timeout."""
         try:
             await asyncio.wait_for(self._connected.wait(), timeout_s)
-        except asyncio.TimeoutError:
+        except TimeoutError:
             return False
         return True
 
@@ -147,7 +147,7 @@ class MqttLink:
         """Wait until the session is down; False on timeout."""
         try:
             await asyncio.wait_for(self._disconnected.wait(), timeout_s)
-        except asyncio.TimeoutError:
+        except TimeoutError:
             return False
         return True
 
@@ -167,7 +167,7 @@ class MqttLink:
         """The next validated command, in arrival order; None on timeout."""
         try:
             return await asyncio.wait_for(self._commands.get(), timeout_s)
-        except asyncio.TimeoutError:
+        except TimeoutError:
             return None
 
     def pending_commands(self) -> int:

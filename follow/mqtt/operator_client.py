@@ -80,7 +80,7 @@ async def send_command(
 
             try:
                 return await asyncio.wait_for(reply(), timeout_s)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 return None
     except aiomqtt.MqttError as exc:
         raise MqttLinkError(f"broker {settings.host}:{settings.port}: {exc}") from exc

@@ -19,7 +19,7 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -39,7 +39,7 @@ _CLOSE = object()
 
 
 def _flight_name() -> str:
-    return datetime.now(timezone.utc).strftime("flight-%Y%m%dT%H%M%SZ")
+    return datetime.now(UTC).strftime("flight-%Y%m%dT%H%M%SZ")
 
 
 def _unique_dir(root: Path, name: str) -> Path:

@@ -16,7 +16,6 @@ from follow.app.runtime import AppOptions, FollowApp
 from follow.config import AppConfig, load_config
 from follow.types import FollowState
 
-
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -39,6 +38,7 @@ def app_config(*overrides: str, mqtt_port: int | None = None) -> AppConfig:
         f"sim.api_port={port}",
         f"flight.url=udpin://127.0.0.1:{port}",
         "flight.land_on_exit=false",
+        "sim.vehicle_in_process=true",
     ]
     if mqtt_port is not None:
         base += ["mqtt.enabled=true", "mqtt.host=127.0.0.1", f"mqtt.port={mqtt_port}"]

@@ -4,6 +4,7 @@ core, a real mosquitto and a plain MQTT client as the operator."""
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 import math
 import time
@@ -56,7 +57,7 @@ class Operator:
 
 
 def _max_gap_ms(times: list[float]) -> float:
-    return max((b - a) * 1000.0 for a, b in zip(times, times[1:], strict=False))
+    return max((b - a) * 1000.0 for a, b in itertools.pairwise(times))
 
 
 def test_follow_walking_person_selected_over_mqtt(mosquitto: Any) -> None:

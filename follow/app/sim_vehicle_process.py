@@ -1,0 +1,57 @@
+"""The sim vehicle as a child process (``follow sim-vehicle``), like a SITL autopilot.
+
+Running it apart keeps its physics and MAVLink threads off this process's interpreter
+lock, so the control loop keeps time; the app then sees it only through MAVLink over UDP,
+exactly as it sees PX4 SITL.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+__all__ = ["SimVehicleProcess"]
+
+_log = logging.getLogger(__name__)
+_REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+class SimVehicleProcess:
+    """Starts ``follow sim-vehicle`` on enter and stops it (SIGTERM, then SIGKILL) on exit."""
+
+    def __init__(self, scenario: Path, api_port: int, gcs_port: int | None = None) -> None:
+        self.args = [
+            sys.executable, "-m", "follow", "sim-vehicle",
+            "--scenario", str(scenario),
+            "--api-port", str(api_port),
+            "--gcs-port", str(gcs_port or 0),
+        ]  # fmt: skip
+        self.proc: subprocess.Popen[bytes] | None = None
+
+    def __enter__(self) -> SimVehicleProcess:
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(_REPO_ROOT), env.get("PYTHONPATH")]))
+        self.proc = subprocess.Popen(self.args, env=env, stdin=subprocess.DEVNULL)
+        _log.info("sim vehicle started as process %d", self.proc.pid)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        proc = self.proc
+        if proc is None or proc.poll() is not None:
+            return
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            _log.warning("sim vehicle did not stop on SIGTERM; killing it")
+            proc.kill()
+            proc.wait(timeout=5.0)
+
+    @property
+    def alive(self) -> bool:
+        """Whether the child still runs."""
+        return self.proc is not None and self.proc.poll() is None

@@ -1,0 +1,110 @@
+"""Safety in flight with the real parts: the dead-man's switch, a pilot's takeover and
+the geofence, against the sim vehicle over UDP through the real MAVSDK core."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from typing import Any
+
+import pytest
+from pymavlink import mavutil
+
+from follow.types import FlightMode, FollowState
+from tests.follow.app_harness import (
+    app_config,
+    free_udp_port,
+    running_app,
+    transition_times,
+    wait_until,
+)
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+
+def _moving(record: Any) -> bool:
+    return math.hypot(record.vx, record.vy, record.vz) + abs(record.yaw_rate_rad_s) > 1e-6
+
+
+def test_dead_mans_switch_then_pilot_takeover() -> None:
+    gcs_port = free_udp_port()
+    config = app_config(f"sim.gcs_port={gcs_port}")
+
+    async def scenario() -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        async with running_app(config) as (app, _task):
+            vehicle = app.vehicle
+            await wait_until(lambda: app.state == FollowState.FOLLOWING, 30.0, "FOLLOWING")
+            await wait_until(
+                lambda: (r := vehicle.last_setpoint()) is not None and _moving(r),
+                10.0,
+                "a moving setpoint",
+            )
+            # The control loop hangs (it blocks the event loop for 1.5 s).
+            t_block = app.clock()
+            app.block_control_loop(1.5)
+            await wait_until(lambda: app.state == FollowState.HOLD, 10.0, "HOLD after the trip")
+            log = vehicle.setpoint_log()
+            zero_after = [
+                r.t_monotonic_s for r in log if r.t_monotonic_s > t_block and not _moving(r)
+            ]
+            out["zero_after_s"] = zero_after[0] - t_block if zero_after else None
+            out["moving_late"] = [r for r in log if r.t_monotonic_s > t_block + 0.5 and _moving(r)]
+            await wait_until(
+                lambda: vehicle.truth().mode == FlightMode.HOLD, 5.0, "the vehicle in Hold"
+            )
+            out["trips"] = app.deadman.trips
+
+            # The operator engages again; then a pilot's ground station commands Hold.
+            async def engage() -> None:
+                while not (await app.engage())[0]:
+                    await asyncio.sleep(0.2)
+
+            await asyncio.wait_for(engage(), 15.0)
+            await wait_until(
+                lambda: app.link.telemetry().flight_mode == FlightMode.OFFBOARD, 5.0, "OFFBOARD"
+            )
+            pilot = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255)
+            try:
+                await asyncio.to_thread(pilot.wait_heartbeat, timeout=10)
+                t_pilot = app.clock()
+                pilot.mav.command_long_send(1, 1, 176, 0, 1 | 128, 4, 3, 0, 0, 0, 0)
+                await wait_until(lambda: app.state == FollowState.HOLD, 5.0, "HOLD on takeover")
+                out["takeover_reason"] = app.supervisor.transitions[-1].reason
+                out["sending_after_takeover"] = app.live.sending
+                await asyncio.sleep(4.0)
+                out["late_setpoints"] = [
+                    r for r in vehicle.setpoint_log() if r.t_monotonic_s > t_pilot + 3.5
+                ]
+                out["vehicle_mode"] = vehicle.truth().mode
+            finally:
+                pilot.close()
+        return out
+
+    out = asyncio.run(scenario())
+    assert out["trips"] == 1
+    assert out["zero_after_s"] is not None and out["zero_after_s"] < 0.5, out["zero_after_s"]
+    assert out["moving_late"] == [], out["moving_late"][:3]
+    assert "pilot took over" in out["takeover_reason"]
+    assert out["sending_after_takeover"] is False
+    assert out["late_setpoints"] == []
+    assert out["vehicle_mode"] == FlightMode.HOLD
+
+
+def test_geofence_breach_holds() -> None:
+    config = app_config("safety.geofence_radius_m=22")
+
+    async def scenario() -> tuple[str, float, Any]:
+        async with running_app(config) as (app, _task):
+            await wait_until(lambda: bool(transition_times(app, FollowState.HOLD)), 60.0, "HOLD")
+            reason = app.supervisor.transitions[-1].reason
+            tel = app.link.telemetry()
+            await wait_until(
+                lambda: app.vehicle.truth().mode == FlightMode.HOLD, 5.0, "the vehicle in Hold"
+            )
+            return reason, math.hypot(tel.north_m, tel.east_m), app.vehicle.truth()
+
+    reason, distance_m, truth = asyncio.run(scenario())
+    assert "geofence" in reason
+    assert 21.0 < distance_m < 26.0
+    assert truth.mode == FlightMode.HOLD

@@ -1,0 +1,61 @@
+"""``follow run``: headless with the defaults, and bad configs."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.follow.app_harness import REPO_ROOT, free_udp_port
+
+
+def _follow(*args: str, timeout_s: float) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
+    return subprocess.run(
+        [sys.executable, "-m", "follow", *args],
+        cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=timeout_s,
+    )  # fmt: skip
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+def test_follow_run_headless_writes_all_outputs(tmp_path: Path) -> None:
+    port = free_udp_port()
+    out = tmp_path / "run"
+    proc = _follow(
+        "run", "--duration", "20", "--out", str(out), "--no-status",
+        "--set", f"sim.api_port={port}", "--set", f"flight.url=udpin://127.0.0.1:{port}",
+        timeout_s=240,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert (out / "follow.mp4").stat().st_size > 10_000
+    assert (out / "trajectory.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for key in (
+        "state_durations_s", "track_losses", "distance_error_rms_m",
+        "target_in_central_30pct_share", "setpoint_rate_hz", "setpoint_largest_gap_ms",
+        "frame_to_setpoint_latency_ms_p50", "frame_to_setpoint_latency_ms_p95", "peak_rss_mb",
+        "config_digest", "tracker",
+    ):  # fmt: skip
+        assert key in summary, key
+    assert summary["state_durations_s"]["FOLLOWING"] > 10.0
+    assert summary["setpoint_rate_hz"] > 19.0
+    assert summary["faults"] == []
+
+
+def test_follow_run_bad_config_exits_2_naming_file_and_field(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("version: 1\nsafety:\n  max_horizontal_speed_m_s: -3\n")
+    proc = _follow("run", "--config", str(bad), timeout_s=60)
+    assert proc.returncode == 2
+    assert str(bad) in proc.stderr and "safety.max_horizontal_speed_m_s" in proc.stderr
+
+
+def test_follow_run_bad_override_exits_2() -> None:
+    proc = _follow("run", "--set", "controller.no_such_gain=3", timeout_s=60)
+    assert proc.returncode == 2
+    assert "controller.no_such_gain" in proc.stderr
