@@ -393,6 +393,10 @@ class Commander:
             return
         if self.landed_state is LandedState.TAKEOFF:
             self._took_off = self._took_off or height > _IN_AIR_HEIGHT_M
+            if self.mode is not Px4Mode.TAKEOFF:  # another mode took over mid-climb
+                airborne = self._took_off and not self.vehicle.on_ground
+                self.landed_state = LandedState.IN_AIR if airborne else LandedState.ON_GROUND
+                return
             if (
                 abs(s.down_m - self._takeoff_point[2]) < _TAKEOFF_REACHED_M
                 and abs(s.vel_down_m_s) < 0.2

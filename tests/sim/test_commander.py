@@ -223,3 +223,17 @@ def test_battery_drains_faster_in_flight() -> None:
     flying = 1.0 - c.battery_state().remaining_frac - idle
     assert flying > 10 * idle > 0.0
     assert c.battery_state().voltage_v < 16.8
+
+
+def test_offboard_during_the_takeoff_climb_keeps_offboard() -> None:
+    c = _commander()
+    c.arm()
+    c.takeoff()
+    _run(c, 1.0)
+    assert c.landed_state is LandedState.TAKEOFF
+    sp = OffboardSetpoint(vel_down_m_s=-1.0)
+    c.on_setpoint(sp)
+    assert c.set_mode(Px4Mode.OFFBOARD) is MavResult.ACCEPTED
+    _run(c, 5.0, sp)
+    assert c.mode is Px4Mode.OFFBOARD and c.landed_state is LandedState.IN_AIR
+    assert c.vehicle.state().height_m > 4.0
