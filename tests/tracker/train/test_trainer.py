@@ -51,9 +51,9 @@ def test_one_step_reduces_the_loss_on_a_fixed_batch(tmp_path: Path) -> None:
 def test_resume_gives_identical_next_step_losses(tmp_path: Path) -> None:
     cfg = _config(tmp_path, batch_size=1, pairs_per_epoch=2)
     first = Trainer(cfg, tmp_path, show_progress=False)
-    first.fit(max_steps=2)  # the end of epoch 0; epoch 1 unfreezes the backbone
-    state = first.save_state()
-    assert state is not None and state.is_file()
+    first.fit(max_steps=2)  # the end of epoch 0 writes last.pt; epoch 1 unfreezes the backbone
+    state = first.out_dir / "last.pt"
+    assert state.is_file() and (first.out_dir / "weights_epoch_000.pt").is_file()
     straight = first.fit(max_steps=1)
 
     resumed = Trainer(cfg, tmp_path, show_progress=False)
