@@ -78,3 +78,40 @@ def test_missing_contrib_tracker_names_the_fix(
     assert rc == 2
     err = capsys.readouterr().err
     assert "opencv-contrib-python-headless" in err or "no sequences" in err
+
+
+@pytest.mark.integration
+def test_follow_eval_siamapn_and_mil_side_by_side(shared_data: Path, tmp_path: Path) -> None:
+    from tracker import build_siamapn, save_checkpoint
+
+    weights = tmp_path / "random.pt"
+    save_checkpoint(weights, build_siamapn(), {"note": "random init, for the test"})
+    out = tmp_path / "eval"
+    rc = main(
+        [
+            "eval",
+            str(shared_data / "sot"),
+            "--sequence",
+            SEQ,
+            "--tracker",
+            "siamapn",
+            "--weights",
+            str(weights),
+            "--tracker",
+            "mil",
+            "--max-frames",
+            "3",
+            "--out",
+            str(out),
+        ]
+    )
+    assert rc == 0
+    with (out / "overall.csv").open() as fh:
+        rows = {r["tracker"]: r for r in csv.DictReader(fh)}
+    assert set(rows) == {"siamapn", "mil"}
+    assert all(int(r["frames"]) == 3 and float(r["fps"]) > 0 for r in rows.values())
+
+
+def test_siamapn_without_weights_is_a_usage_error(tmp_path: Path, shared_data: Path) -> None:
+    rc = main(["eval", str(shared_data / "sot"), "--tracker", "siamapn", "--out", str(tmp_path)])
+    assert rc == 2

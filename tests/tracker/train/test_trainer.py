@@ -15,7 +15,9 @@ from tracker.train.trainer import Trainer
 
 
 def _config(tmp_path: Path, **overrides: object) -> TrainConfig:
-    data = write_synthetic_got10k(tmp_path / "data")
+    data = tmp_path / "data"
+    if not data.exists():
+        write_synthetic_got10k(data)
     mapping = {
         "out_dir": str(tmp_path / "run"),
         "sources": [{"type": "sim", "path": str(data), "frame_range": 3}],
@@ -89,3 +91,15 @@ def test_non_finite_loss_skips_the_step_and_leaves_weights(tmp_path: Path) -> No
     assert result.skipped and trainer.step == 1
     after = trainer.model.state_dict()
     assert all(torch.equal(v, after[k]) for k, v in before.items())
+
+
+def test_same_seed_same_weights_and_batches(tmp_path: Path) -> None:
+    cfg = _config(tmp_path)
+    a = Trainer(cfg, tmp_path, show_progress=False)
+    b = Trainer(cfg, tmp_path, show_progress=False)
+    sa, sb = a.model.state_dict(), b.model.state_dict()
+    assert all(torch.equal(sa[k], sb[k]) for k in sa)
+    ba, bb = next(a._batches(1, 0)), next(b._batches(1, 0))
+    assert all(torch.equal(ba[k], bb[k]) for k in ba)
+    other = Trainer(_config(tmp_path, seed=8), tmp_path, show_progress=False)
+    assert not torch.equal(other.model.state_dict()["new.cls1.weight"], sa["new.cls1.weight"])
