@@ -24,6 +24,12 @@ def register(subparsers: Any) -> None:
     p.add_argument("--config", required=True, type=Path, help="configs/train/<name>.yaml")
     p.add_argument("--resume", action="store_true", help="continue from OUT_DIR/last.pt")
     p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
+    p.add_argument(
+        "--max-minutes",
+        type=float,
+        default=None,
+        help="stop (checkpoint and export) once this much time has passed",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
     p.set_defaults(handler=_run)
 
@@ -90,7 +96,8 @@ def _run(args: argparse.Namespace) -> int:
                 return 2
             trainer.load_state(state)
             log.info("resumed from %s at step %d (epoch %d)", state, trainer.step, trainer.epoch)
-        trainer.fit(max_steps=args.max_steps)
+        max_s = None if args.max_minutes is None else 60.0 * args.max_minutes
+        trainer.fit(max_steps=args.max_steps, max_seconds=max_s)
         trainer.save_state()
     except (DatasetError, TrainError, RuntimeError) as exc:
         print(f"follow train: {exc}", file=sys.stderr)

@@ -268,11 +268,23 @@ class Trainer:
         )
         yield from loader
 
-    def fit(self, max_steps: int | None = None) -> list[StepResult]:
-        """Train until the last epoch (or ``max_steps`` more steps); returns the steps run."""
+    def fit(
+        self, max_steps: int | None = None, max_seconds: float | None = None
+    ) -> list[StepResult]:
+        """Train until the last epoch, or ``max_steps`` more steps, or ``max_seconds``.
+
+        Returns the steps run. The time limit is checked after each step.
+        """
         results: list[StepResult] = []
         last_time = time.perf_counter()
-        while self.step < self.total_steps and (max_steps is None or len(results) < max_steps):
+        deadline = None if max_seconds is None else last_time + max_seconds
+
+        def more() -> bool:
+            if max_steps is not None and len(results) >= max_steps:
+                return False
+            return deadline is None or time.perf_counter() < deadline
+
+        while self.step < self.total_steps and more():
             epoch = self.epoch
             for batch in self._batches(epoch, self.step - epoch * self.steps_per_epoch):
                 result = self.train_step(batch)
@@ -283,7 +295,7 @@ class Trainer:
                 self._report(result, pairs_per_s)
                 if self.step % self.cfg.checkpoint_every_steps == 0:
                     self.save_state()
-                if max_steps is not None and len(results) >= max_steps:
+                if not more():
                     break
             if self.step % self.steps_per_epoch == 0:
                 self.save_state()
