@@ -15,7 +15,9 @@ from tracker.train.trainer import Trainer
 
 
 def _config(tmp_path: Path, **overrides: object) -> TrainConfig:
-    data = write_synthetic_got10k(tmp_path / "data")
+    data = tmp_path / "data"
+    if not data.exists():
+        write_synthetic_got10k(data)
     mapping = {
         "out_dir": str(tmp_path / "run"),
         "sources": [{"type": "sim", "path": str(data), "frame_range": 3}],
@@ -51,9 +53,9 @@ def test_one_step_reduces_the_loss_on_a_fixed_batch(tmp_path: Path) -> None:
 def test_resume_gives_identical_next_step_losses(tmp_path: Path) -> None:
     cfg = _config(tmp_path, batch_size=1, pairs_per_epoch=2)
     first = Trainer(cfg, tmp_path, show_progress=False)
-    first.fit(max_steps=2)  # the end of epoch 0; epoch 1 unfreezes the backbone
-    state = first.save_state()
-    assert state is not None and state.is_file()
+    first.fit(max_steps=2)  # the end of epoch 0 writes last.pt; epoch 1 unfreezes the backbone
+    state = first.out_dir / "last.pt"
+    assert state.is_file() and (first.out_dir / "weights_epoch_000.pt").is_file()
     straight = first.fit(max_steps=1)
 
     resumed = Trainer(cfg, tmp_path, show_progress=False)
@@ -89,3 +91,15 @@ def test_non_finite_loss_skips_the_step_and_leaves_weights(tmp_path: Path) -> No
     assert result.skipped and trainer.step == 1
     after = trainer.model.state_dict()
     assert all(torch.equal(v, after[k]) for k, v in before.items())
+
+
+def test_same_seed_same_weights_and_batches(tmp_path: Path) -> None:
+    cfg = _config(tmp_path)
+    a = Trainer(cfg, tmp_path, show_progress=False)
+    b = Trainer(cfg, tmp_path, show_progress=False)
+    sa, sb = a.model.state_dict(), b.model.state_dict()
+    assert all(torch.equal(sa[k], sb[k]) for k in sa)
+    ba, bb = next(a._batches(1, 0)), next(b._batches(1, 0))
+    assert all(torch.equal(ba[k], bb[k]) for k in ba)
+    other = Trainer(_config(tmp_path, seed=8), tmp_path, show_progress=False)
+    assert not torch.equal(other.model.state_dict()["new.cls1.weight"], sa["new.cls1.weight"])
