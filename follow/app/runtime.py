@@ -188,14 +188,22 @@ class FollowApp:
             from sim.autopilot import SimVehicle
 
             vehicle = SimVehicle.from_scenario(
-                self.scenario, api_port=cfg.sim.api_port, gcs_port=cfg.sim.gcs_port
+                self.scenario,
+                api_port=cfg.sim.api_port,
+                gcs_port=cfg.sim.gcs_port,
+                setpoint_log_path=cfg.sim.vehicle_setpoint_log,
             )
             self.vehicle = stack.enter_context(vehicle)
         elif cfg.sim.run_vehicle:
             from follow.app.sim_vehicle_process import SimVehicleProcess
 
             stack.enter_context(
-                SimVehicleProcess(cfg.sim.scenario, cfg.sim.api_port, cfg.sim.gcs_port)
+                SimVehicleProcess(
+                    cfg.sim.scenario,
+                    cfg.sim.api_port,
+                    cfg.sim.gcs_port,
+                    cfg.sim.vehicle_setpoint_log,
+                )
             )
         self.link = MavsdkFlightLink(cfg.flight)
         await stack.enter_async_context(self.link)

@@ -23,13 +23,21 @@ _REPO_ROOT = Path(__file__).resolve().parents[2]
 class SimVehicleProcess:
     """Starts ``follow sim-vehicle`` on enter and stops it (SIGTERM, then SIGKILL) on exit."""
 
-    def __init__(self, scenario: Path, api_port: int, gcs_port: int | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Path,
+        api_port: int,
+        gcs_port: int | None = None,
+        setpoint_log: Path | None = None,
+    ) -> None:
         self.args = [
             sys.executable, "-m", "follow", "sim-vehicle",
             "--scenario", str(scenario),
             "--api-port", str(api_port),
             "--gcs-port", str(gcs_port or 0),
         ]  # fmt: skip
+        if setpoint_log is not None:
+            self.args += ["--setpoint-log", str(setpoint_log)]
         self.proc: subprocess.Popen[bytes] | None = None
 
     def __enter__(self) -> SimVehicleProcess:

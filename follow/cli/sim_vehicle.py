@@ -53,6 +53,13 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--duration-s", type=float, default=None, help="stop by itself after this many seconds"
     )
+    p.add_argument(
+        "--setpoint-log",
+        metavar="FILE",
+        default=None,
+        help="append every offboard setpoint received to FILE (CSV: monotonic time, frame, "
+        "vx, vy, vz, yaw rate)",
+    )
     p.set_defaults(handler=_run)
 
 
@@ -109,6 +116,7 @@ def _run(args: argparse.Namespace) -> int:
             "host": args.host,
             "dynamics": dynamics,
             "config": config,
+            "setpoint_log_path": args.setpoint_log,
         }
         if args.seed is not None:
             common["seed"] = args.seed

@@ -33,7 +33,7 @@ class FlightConfig(Section):
         description="Wait this long for position and home health (s).",
     )
     setpoint_hz: float = Field(
-        default=20.0, ge=20.0, le=100.0, description="Rate of the offboard setpoint loop (Hz)."
+        default=30.0, ge=20.0, le=100.0, description="Rate of the offboard setpoint loop (Hz)."
     )
     telemetry_hz: float = Field(
         default=20.0, ge=1.0, le=100.0, description="Requested telemetry stream rate (Hz)."

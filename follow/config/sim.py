@@ -26,6 +26,10 @@ class SimConfig(Section):
         description="Run the sim vehicle as threads of this process (tests read its truth) "
         "instead of a child process (`follow sim-vehicle`, like a SITL).",
     )
+    vehicle_setpoint_log: Path | None = Field(
+        default=None,
+        description="The sim vehicle appends every setpoint it receives to this CSV file.",
+    )
     api_port: int = Field(
         default=14540,
         ge=1024,

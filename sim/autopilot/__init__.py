@@ -10,7 +10,13 @@ from sim.autopilot.config import DEFAULT_STREAM_RATES_HZ, AutopilotConfig, Autop
 from sim.autopilot.modes import LandedState, Px4Mode
 from sim.autopilot.params import ParamError, ParamStore
 from sim.autopilot.scheduler import PeriodicScheduler, RateStats
-from sim.autopilot.vehicle import SetpointRecord, SimVehicle, SimVehicleError, VehicleTruth
+from sim.autopilot.vehicle import (
+    SetpointRecord,
+    SimVehicle,
+    SimVehicleError,
+    VehicleTruth,
+    read_setpoint_log,
+)
 
 __all__ = [
     "DEFAULT_STREAM_RATES_HZ",
@@ -29,4 +35,5 @@ __all__ = [
     "SimVehicle",
     "SimVehicleError",
     "VehicleTruth",
+    "read_setpoint_log",
 ]

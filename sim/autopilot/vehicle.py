@@ -14,6 +14,7 @@ import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, NamedTuple
 
 from follow.geometry import Pose
@@ -37,6 +38,20 @@ _SETPOINT_LOG_MAX = 200_000
 
 class SimVehicleError(RuntimeError):
     """The sim vehicle could not start or was used wrongly."""
+
+
+def read_setpoint_log(path: str | Path) -> list[SetpointRecord]:
+    """The setpoints a vehicle wrote with ``setpoint_log_path`` (a torn last line skipped)."""
+    records = []
+    for line in Path(path).read_text(encoding="utf-8").splitlines():
+        parts = line.split(",")
+        if len(parts) != 6:
+            continue
+        t, frame, vx, vy, vz, yaw = parts
+        records.append(
+            SetpointRecord(float(t), int(frame), float(vx), float(vy), float(vz), float(yaw))
+        )
+    return records
 
 
 class SetpointRecord(NamedTuple):
@@ -90,8 +105,14 @@ class SimVehicle:
         start_east_m: float = 0.0,
         start_yaw_deg: float = 0.0,
         config: AutopilotConfig | None = None,
+        setpoint_log_path: str | Path | None = None,
     ) -> None:
         self.config = config or AutopilotConfig()
+        self._setpoint_file = (
+            open(setpoint_log_path, "a", buffering=1, encoding="utf-8")  # noqa: SIM115
+            if setpoint_log_path is not None
+            else None
+        )
         self.params = ParamStore(params)
         self.uid = 0x5157_0000 + (seed & 0xFFFF)
         self._multicopter = Multicopter(
@@ -186,6 +207,10 @@ class SimVehicle:
             thread.join(timeout=2.0)
         self._threads = []
         self._close_links()
+        if self._setpoint_file is not None:
+            with self._setpoint_lock:
+                self._setpoint_file.close()
+                self._setpoint_file = None
 
     def _close_links(self) -> None:
         for link in self.links.values():
@@ -270,6 +295,8 @@ class SimVehicle:
             self._setpoints.append(record)
             if len(self._setpoints) > _SETPOINT_LOG_MAX:
                 del self._setpoints[: _SETPOINT_LOG_MAX // 2]
+            if self._setpoint_file is not None:
+                self._setpoint_file.write(",".join(repr(v) for v in record) + "\n")
 
     def snapshot(self) -> Snapshot:
         """What the telemetry streams report, taken under the lock."""

@@ -15,6 +15,7 @@ from typing import Any
 from follow.app.runtime import AppOptions, FollowApp
 from follow.config import AppConfig, load_config
 from follow.types import FollowState
+from sim.autopilot import SetpointRecord, read_setpoint_log
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -31,15 +32,22 @@ def free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
-def app_config(*overrides: str, mqtt_port: int | None = None) -> AppConfig:
-    """The default sim config on a private MAVLink port (and broker), plus overrides."""
+def app_config(
+    *overrides: str, setpoint_log: Path | None = None, mqtt_port: int | None = None
+) -> AppConfig:
+    """The default sim config on a private MAVLink port (and broker), plus overrides.
+
+    The sim vehicle runs as its own process, as a SITL would; with ``setpoint_log`` it
+    writes every setpoint it receives there (read with ``vehicle_setpoints``).
+    """
     port = free_udp_port()
     base = [
         f"sim.api_port={port}",
         f"flight.url=udpin://127.0.0.1:{port}",
         "flight.land_on_exit=false",
-        "sim.vehicle_in_process=true",
     ]
+    if setpoint_log is not None:
+        base.append(f"sim.vehicle_setpoint_log={setpoint_log}")
     if mqtt_port is not None:
         base += ["mqtt.enabled=true", "mqtt.host=127.0.0.1", f"mqtt.port={mqtt_port}"]
     return load_config(None, [*base, *overrides])
@@ -104,6 +112,13 @@ def visible_truth_box(app: FollowApp) -> tuple[Any, tuple[float, float, float, f
     if truth is None or truth.box_xywh_px is None or truth.visible_fraction < 0.8:
         return None
     return frame, truth.box_xywh_px
+
+
+def vehicle_setpoints(config: AppConfig) -> list[SetpointRecord]:
+    """Every setpoint the sim vehicle received so far (its own log)."""
+    path = config.sim.vehicle_setpoint_log
+    assert path is not None, "app_config(setpoint_log=...) was not given"
+    return read_setpoint_log(path) if Path(path).exists() else []
 
 
 def command_payload(request_id: str, **fields: Any) -> bytes:

@@ -8,6 +8,7 @@ import itertools
 import json
 import math
 import time
+from pathlib import Path
 from typing import Any
 
 import aiomqtt
@@ -20,6 +21,7 @@ from tests.follow.app_harness import (
     running_app,
     scenario_path,
     transition_times,
+    vehicle_setpoints,
     visible_truth_box,
     wait_until,
 )
@@ -60,8 +62,10 @@ def _max_gap_ms(times: list[float]) -> float:
     return max((b - a) * 1000.0 for a, b in itertools.pairwise(times))
 
 
-def test_follow_walking_person_selected_over_mqtt(mosquitto: Any) -> None:
-    config = app_config("sim.select_target=false", mqtt_port=mosquitto.port)
+def test_follow_walking_person_selected_over_mqtt(mosquitto: Any, tmp_path: Path) -> None:
+    config = app_config(
+        "sim.select_target=false", setpoint_log=tmp_path / "sp.csv", mqtt_port=mosquitto.port
+    )
     base = f"{config.mqtt.prefix}/{config.vehicle_id}"
 
     async def scenario() -> dict[str, Any]:
@@ -126,7 +130,7 @@ def test_follow_walking_person_selected_over_mqtt(mosquitto: Any) -> None:
                 await wait_until(lambda: "online" in op2.availability, 30.0, "availability")
                 assert app.mqtt.connected
                 listener2.cancel()
-            log = app.vehicle.setpoint_log()
+            log = vehicle_setpoints(config)
             following = [r.t_monotonic_s for r in log if t_engaged + 0.5 < r.t_monotonic_s]
             following = [t for t in following if t < t_engaged + FOLLOW_S]
             return {"gap_ms": _max_gap_ms(following), "n": len(following), "app": app}
@@ -141,9 +145,11 @@ def test_follow_walking_person_selected_over_mqtt(mosquitto: Any) -> None:
     assert summary["setpoint_largest_gap_ms"] < 100.0
 
 
-def test_long_occlusion_loses_then_holds_without_motion_commands() -> None:
+def test_long_occlusion_loses_then_holds_without_motion_commands(tmp_path: Path) -> None:
     config = app_config(
-        f"sim.scenario={scenario_path('runner_occlusion')}", "safety.lost_hold_s=1.5"
+        f"sim.scenario={scenario_path('runner_occlusion')}",
+        "safety.lost_hold_s=1.5",
+        setpoint_log=tmp_path / "sp.csv",
     )
 
     async def scenario() -> tuple[Any, float, float]:
@@ -155,13 +161,13 @@ def test_long_occlusion_loses_then_holds_without_motion_commands() -> None:
             await asyncio.sleep(1.0)
             return app, t_lost, t_hold
 
-    app, t_lost, t_hold = asyncio.run(scenario())
+    _app, t_lost, t_hold = asyncio.run(scenario())
     assert t_hold - t_lost <= config.safety.lost_hold_s + 0.5
     moving = [
         r
-        for r in app.vehicle.setpoint_log()
+        for r in vehicle_setpoints(config)
         if t_lost + 0.1 < r.t_monotonic_s < t_hold
         and math.hypot(r.vx, r.vy, r.vz) + abs(r.yaw_rate_rad_s) > 0.0
     ]
     assert moving == [], moving[:3]
-    assert [r for r in app.vehicle.setpoint_log() if r.t_monotonic_s > t_hold + 3.5] == []
+    assert [r for r in vehicle_setpoints(config) if r.t_monotonic_s > t_hold + 3.5] == []

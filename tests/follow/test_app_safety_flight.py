@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -16,27 +17,32 @@ from tests.follow.app_harness import (
     free_udp_port,
     running_app,
     transition_times,
+    vehicle_setpoints,
     wait_until,
 )
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 
+def _mode(app: Any) -> FlightMode:
+    """The vehicle's mode as its own heartbeat reports it (through MAVSDK)."""
+    return app.link.telemetry().flight_mode
+
+
 def _moving(record: Any) -> bool:
     return math.hypot(record.vx, record.vy, record.vz) + abs(record.yaw_rate_rad_s) > 1e-6
 
 
-def test_dead_mans_switch_then_pilot_takeover() -> None:
+def test_dead_mans_switch_then_pilot_takeover(tmp_path: Path) -> None:
     gcs_port = free_udp_port()
-    config = app_config(f"sim.gcs_port={gcs_port}")
+    config = app_config(f"sim.gcs_port={gcs_port}", setpoint_log=tmp_path / "sp.csv")
 
     async def scenario() -> dict[str, Any]:
         out: dict[str, Any] = {}
         async with running_app(config) as (app, _task):
-            vehicle = app.vehicle
             await wait_until(lambda: app.state == FollowState.FOLLOWING, 30.0, "FOLLOWING")
             await wait_until(
-                lambda: (r := vehicle.last_setpoint()) is not None and _moving(r),
+                lambda: (log := vehicle_setpoints(config)) != [] and _moving(log[-1]),
                 10.0,
                 "a moving setpoint",
             )
@@ -44,15 +50,13 @@ def test_dead_mans_switch_then_pilot_takeover() -> None:
             t_block = app.clock()
             app.block_control_loop(1.5)
             await wait_until(lambda: app.state == FollowState.HOLD, 10.0, "HOLD after the trip")
-            log = vehicle.setpoint_log()
+            log = vehicle_setpoints(config)
             zero_after = [
                 r.t_monotonic_s for r in log if r.t_monotonic_s > t_block and not _moving(r)
             ]
             out["zero_after_s"] = zero_after[0] - t_block if zero_after else None
             out["moving_late"] = [r for r in log if r.t_monotonic_s > t_block + 0.5 and _moving(r)]
-            await wait_until(
-                lambda: vehicle.truth().mode == FlightMode.HOLD, 5.0, "the vehicle in Hold"
-            )
+            await wait_until(lambda: _mode(app) == FlightMode.HOLD, 5.0, "the vehicle in Hold")
             out["trips"] = app.deadman.trips
 
             # The operator engages again; then a pilot's ground station commands Hold.
@@ -74,9 +78,9 @@ def test_dead_mans_switch_then_pilot_takeover() -> None:
                 out["sending_after_takeover"] = app.live.sending
                 await asyncio.sleep(4.0)
                 out["late_setpoints"] = [
-                    r for r in vehicle.setpoint_log() if r.t_monotonic_s > t_pilot + 3.5
+                    r for r in vehicle_setpoints(config) if r.t_monotonic_s > t_pilot + 3.5
                 ]
-                out["vehicle_mode"] = vehicle.truth().mode
+                out["vehicle_mode"] = _mode(app)
             finally:
                 pilot.close()
         return out
@@ -99,12 +103,10 @@ def test_geofence_breach_holds() -> None:
             await wait_until(lambda: bool(transition_times(app, FollowState.HOLD)), 60.0, "HOLD")
             reason = app.supervisor.transitions[-1].reason
             tel = app.link.telemetry()
-            await wait_until(
-                lambda: app.vehicle.truth().mode == FlightMode.HOLD, 5.0, "the vehicle in Hold"
-            )
-            return reason, math.hypot(tel.north_m, tel.east_m), app.vehicle.truth()
+            await wait_until(lambda: _mode(app) == FlightMode.HOLD, 5.0, "the vehicle in Hold")
+            return reason, math.hypot(tel.north_m, tel.east_m), _mode(app)
 
-    reason, distance_m, truth = asyncio.run(scenario())
+    reason, distance_m, mode = asyncio.run(scenario())
     assert "geofence" in reason
     assert 21.0 < distance_m < 26.0
-    assert truth.mode == FlightMode.HOLD
+    assert mode == FlightMode.HOLD
