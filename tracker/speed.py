@@ -7,7 +7,6 @@ machine load; the figures are medians and ratios from the same run.
 from __future__ import annotations
 
 import math
-import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -27,7 +26,7 @@ __all__ = [
     "ModeTiming",
     "OfficialProcedureTracker",
     "count_macs",
-    "matmul_peak_gflops",
+    "matmul_step",
     "time_modes",
     "untrained_with_valid_anchors",
 ]
@@ -100,24 +99,21 @@ def count_macs(model: SiamAPN, exemplar_px: int = 127, instance_px: int = 287) -
     }
 
 
-def matmul_peak_gflops(
-    dtype: torch.dtype, device: torch.device, n: int = 2048, repeats: int = 7
-) -> float:
-    """Median GFLOP/s of an n x n x n matmul in ``dtype`` on ``device``."""
+def matmul_step(
+    dtype: torch.dtype, device: torch.device, n: int = 2048
+) -> tuple[Callable[[], Any], float]:
+    """A step running one n x n x n matmul in ``dtype`` (synchronised on CUDA), and its FLOPs."""
     a = torch.randn(n, n, device=device).to(dtype)
     b = torch.randn(n, n, device=device).to(dtype)
-    times = []
-    with torch.inference_mode():
-        for i in range(repeats + 2):
-            if device.type == "cuda":
-                torch.cuda.synchronize(device)
-            t0 = time.perf_counter()
-            torch.mm(a, b)
-            if device.type == "cuda":
-                torch.cuda.synchronize(device)
-            if i >= 2:
-                times.append(time.perf_counter() - t0)
-    return 2.0 * n**3 / statistics.median(times) / 1e9
+
+    def step() -> Any:
+        with torch.inference_mode():
+            out = torch.mm(a, b)
+        if device.type == "cuda":
+            torch.cuda.synchronize(device)
+        return out
+
+    return step, 2.0 * n**3
 
 
 class OfficialProcedureTracker:

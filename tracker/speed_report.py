@@ -1,15 +1,13 @@
-"""The tracker speed benchmark as a command: options, measurement, one JSON line per device.
+"""The tracker speed benchmark: measurement and one result dict per device.
 
-Shared by ``bench/tracker_speed.py`` and ``follow bench tracker``.
+Driven by ``bench/tracker_speed.py`` and ``follow bench tracker`` (options in
+``follow/cli/bench.py``).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import statistics
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,38 +26,14 @@ from tracker.speed import (
     OfficialProcedureTracker,
     count_macs,
     fixed_state_step,
-    matmul_peak_gflops,
+    matmul_step,
     time_modes,
     untrained_with_valid_anchors,
 )
 
-__all__ = ["add_arguments", "main", "run"]
+__all__ = ["run"]
 
 _DTYPE_NAMES = {"fp32": torch.float32, "bf16": torch.bfloat16, "fp16": torch.float16}
-
-
-def add_arguments(parser: argparse.ArgumentParser, default_data: Path | None = None) -> None:
-    """Add the benchmark's options to ``parser``."""
-    parser.add_argument("--threads", type=int, default=2, help="CPU threads (default 2)")
-    parser.add_argument("--rounds", type=int, default=40, help="timed rounds (default 40)")
-    parser.add_argument("--warmup", type=int, default=4, help="untimed rounds (default 4)")
-    parser.add_argument(
-        "--fast",
-        default="auto",
-        choices=("bf16", "fp16", "auto"),
-        help="reduced-precision mode to compare (default auto)",
-    )
-    parser.add_argument("--weights", help="checkpoint (default: random weights, valid anchors)")
-    parser.add_argument("--no-official", action="store_true", help="skip the official modes")
-    parser.add_argument("--no-cuda", action="store_true", help="skip the CUDA line")
-    parser.add_argument(
-        "--agreement",
-        action="store_true",
-        help="also measure fast-vs-fp32 step-wise IoU on every frame of sot/",
-    )
-    parser.add_argument(
-        "--data", type=Path, default=default_data, help="data folder holding sot/ (for --agreement)"
-    )
 
 
 def _summary(
@@ -157,13 +131,20 @@ def _device_line(
                 macs["per_frame"],
             )
         )
-    time_modes([m for m, _, _ in modes], args.rounds, args.warmup)
-    peaks: dict[tuple[str, int], float] = {}
+    # Peak matmul per (dtype, threads), timed in the same rounds so it sees the same load.
+    peak_modes: dict[tuple[str, int], tuple[ModeTiming, float]] = {}
     for mode, dtype, _ in modes:
-        if (dtype, mode.threads) not in peaks:
-            torch.set_num_threads(mode.threads)
-            peaks[dtype, mode.threads] = matmul_peak_gflops(_DTYPE_NAMES[dtype], device)
+        if (dtype, mode.threads) not in peak_modes:
+            step, flops = matmul_step(_DTYPE_NAMES[dtype], device)
+            timing = ModeTiming(f"matmul_{dtype}_{mode.threads}t", mode.threads, step, [])
+            peak_modes[dtype, mode.threads] = (timing, flops)
+    timed = [m for m, _, _ in modes] + [t for t, _ in peak_modes.values()]
+    time_modes(timed, args.rounds, args.warmup)
     torch.set_num_threads(threads)
+    peaks = {
+        key: flops / statistics.median(t.latencies_s) / 1e9
+        for key, (t, flops) in peak_modes.items()
+    }
     summaries = [
         _summary(m.name, m.threads, d, device.type, m.latencies_s, g, peaks[d, m.threads])
         for m, d, g in modes
@@ -201,14 +182,3 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     if torch.cuda.is_available() and not args.no_cuda:
         lines.append(_device_line(model, torch.device("cuda"), args, macs))
     return lines
-
-
-def main(argv: Sequence[str] | None = None, default_data: Path | None = None) -> int:
-    """Parse options, run, print one JSON line per device."""
-    parser = argparse.ArgumentParser(description="SiamAPN tracker speed (medians, one run)")
-    add_arguments(parser, default_data)
-    args = parser.parse_args(argv)
-    os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
-    for line in run(args):
-        print(json.dumps(line), flush=True)
-    return 0

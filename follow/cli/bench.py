@@ -1,4 +1,8 @@
-"""``follow bench tracker``: the tracker speed benchmark (same as bench/tracker_speed.py)."""
+"""``follow bench tracker``: the tracker speed benchmark (same as bench/tracker_speed.py).
+
+The options are defined here, free of torch, so that building the ``follow`` parser stays
+fast; torch is imported only when the benchmark runs.
+"""
 
 from __future__ import annotations
 
@@ -7,21 +11,47 @@ import json
 from pathlib import Path
 from typing import Any
 
-_DEFAULT_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+DEFAULT_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+
+
+def add_tracker_bench_options(parser: argparse.ArgumentParser) -> None:
+    """Options of the tracker speed benchmark."""
+    parser.add_argument("--threads", type=int, default=2, help="CPU threads (default 2)")
+    parser.add_argument("--rounds", type=int, default=40, help="timed rounds (default 40)")
+    parser.add_argument("--warmup", type=int, default=4, help="untimed rounds (default 4)")
+    parser.add_argument(
+        "--fast",
+        default="auto",
+        choices=("bf16", "fp16", "auto"),
+        help="reduced-precision mode to compare with fp32 (default auto)",
+    )
+    parser.add_argument("--weights", help="checkpoint (default: random weights, valid anchors)")
+    parser.add_argument("--no-official", action="store_true", help="skip the official modes")
+    parser.add_argument("--no-cuda", action="store_true", help="skip the CUDA line")
+    parser.add_argument(
+        "--agreement",
+        action="store_true",
+        help="also measure fast-vs-fp32 step-wise IoU on every frame of DATA/sot",
+    )
+    parser.add_argument(
+        "--data",
+        type=Path,
+        default=DEFAULT_DATA,
+        help="folder holding sot/ for --agreement (default ../shared/data)",
+    )
 
 
 def register(subparsers: Any) -> None:
     """Add the ``bench`` subcommand with its ``tracker`` benchmark."""
-    from tracker.speed_report import add_arguments
-
     p = subparsers.add_parser("bench", help="run a benchmark and print its JSON line")
     benches = p.add_subparsers(dest="bench", metavar="BENCH", required=True)
     tracker_parser = benches.add_parser("tracker", help="SiamAPN tracker speed")
-    add_arguments(tracker_parser, _DEFAULT_DATA)
-    tracker_parser.set_defaults(handler=_run_tracker)
+    add_tracker_bench_options(tracker_parser)
+    tracker_parser.set_defaults(handler=run_tracker_bench)
 
 
-def _run_tracker(args: argparse.Namespace) -> int:
+def run_tracker_bench(args: argparse.Namespace) -> int:
+    """Run the tracker benchmark and print one JSON line per device."""
     from tracker.speed_report import run
 
     for line in run(args):
