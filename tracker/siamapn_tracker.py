@@ -50,6 +50,8 @@ class SiamAPNTracker:
     ) -> None:
         self.config = config or TrackerConfig()
         self.device = torch.device(device)
+        if self.device.type == "cuda" and not torch.cuda.is_available():
+            raise ValueError(f"device {self.device} requested but CUDA is not available")
         self.precision = resolve_precision(self.config.precision, self.device)
         self._model = InferenceModel(model, self.precision, self.device)
         self._window = hanning_window(self.config.score_size)

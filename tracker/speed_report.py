@@ -28,8 +28,8 @@ from tracker.speed import (
     fixed_state_step,
     matmul_step,
     time_modes,
-    untrained_with_valid_anchors,
 )
+from tracker.untrained import untrained_with_valid_anchors
 
 __all__ = ["run"]
 

@@ -138,7 +138,8 @@ def _draw(frame: np.ndarray, box: tuple[float, ...], score: float, lost: bool) -
 
 
 def _build_tracker(args: argparse.Namespace) -> Any:
-    from tracker import CheckpointError, SiamAPNTracker, TrackerConfig, build_siamapn, load_siamapn
+    from tracker import CheckpointError, SiamAPNTracker, TrackerConfig, load_siamapn
+    from tracker.untrained import untrained_with_valid_anchors
 
     if args.weights:
         try:
@@ -146,8 +147,8 @@ def _build_tracker(args: argparse.Namespace) -> Any:
         except CheckpointError as exc:
             raise TrackCliError(str(exc)) from exc
     else:
-        log.warning("no --weights given: using a randomly initialised SiamAPN")
-        model = build_siamapn()
+        log.warning("no --weights given: using untrained SiamAPN weights (tracks nothing)")
+        model = untrained_with_valid_anchors(seed=0)
     overrides: dict[str, Any] = {"precision": args.precision}
     if args.lost_score is not None:
         overrides["lost_score_threshold"] = args.lost_score
@@ -211,10 +212,14 @@ def run_track(args: argparse.Namespace) -> Path:
                 last_report = now
                 of = f"/{total}" if total else ""
                 rate = rows / max(now - started, 1e-9)
-                print(f"\rframe {rows}{of}  {rate:5.1f} fps", end="", file=sys.stderr, flush=True)
+                end = "" if sys.stderr.isatty() else "\n"
+                start = "\r" if sys.stderr.isatty() else ""
+                message = f"{start}frame {rows}{of}  {rate:5.1f} fps"
+                print(message, end=end, file=sys.stderr, flush=True)
     if writer is not None:
         writer.release()
-    print(file=sys.stderr)
+    if sys.stderr.isatty():
+        print(file=sys.stderr)
     if rows == 0:
         raise TrackCliError(f"{source}: no frames could be read")
     print(f"tracked {rows} frames -> {out_dir / 'track.mp4'}, {out_dir / 'track.csv'}")

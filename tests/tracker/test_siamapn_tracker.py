@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+import torch
 
 from tests.tracker.helpers import textured_frame, trained_like_model
 from tracker import (
@@ -101,6 +102,17 @@ def test_bad_frame_is_a_value_error(model, frame) -> None:
     tracker.init(textured_frame(100, 200, seed=0), (10, 10, 30, 30))
     with pytest.raises(ValueError, match="frame"):
         tracker.update(frame)
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="needs a machine without CUDA")
+def test_cuda_without_cuda_is_a_value_error(model) -> None:
+    with pytest.raises(ValueError, match="CUDA"):
+        SiamAPNTracker(model, device="cuda")
+
+
+def test_fp16_on_cpu_is_a_value_error(model) -> None:
+    with pytest.raises(ValueError, match="fp16"):
+        SiamAPNTracker(model, TrackerConfig(precision="fp16"))
 
 
 def test_update_before_init_is_refused(model) -> None:
