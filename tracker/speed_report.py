@@ -113,7 +113,7 @@ def _device_line(
             official.centre, official.size = start
             return official.update(frame)
 
-        for n in (1, threads):
+        for n in sorted({1, threads}):
             modes.append(
                 (
                     ModeTiming(f"official_fp32_{n}t", n, official_step, []),
