@@ -40,17 +40,27 @@ def run_sequence(
     seq: VideoSequence,
     max_frames: int | None = None,
 ) -> SequenceRun:
-    """Initialise on the first frame's ground truth, then ``update`` on every later frame."""
-    n = len(seq) if max_frames is None else min(len(seq), max_frames)
+    """Initialise on the first frame's ground truth, then ``update`` on every later frame.
+
+    A sequence whose target is absent at the start (sim exports) starts at its first frame
+    with a valid box; ``max_frames`` counts from there.
+    """
+    valid = seq.valid_indices
+    if len(valid) == 0:
+        raise ValueError(f"{seq.name}: no frame with a valid ground-truth box")
+    start = int(valid[0])
+    frame_paths = seq.frame_paths[start:]
+    gt = seq.boxes_xywh_px[start:]
+    n = len(frame_paths) if max_frames is None else min(len(frame_paths), max_frames)
     tracker = make_tracker()
     boxes = np.zeros((n, 4))
     scores = np.zeros(n)
-    first_gt = seq.boxes_xywh_px[0]
+    first_gt = gt[0]
     elapsed = 0.0
     for i in range(n):
-        frame = cv2.imread(str(seq.frame_paths[i]), cv2.IMREAD_COLOR)
+        frame = cv2.imread(str(frame_paths[i]), cv2.IMREAD_COLOR)
         if frame is None:
-            raise FileNotFoundError(f"{seq.frame_paths[i]}: cannot read image")
+            raise FileNotFoundError(f"{frame_paths[i]}: cannot read image")
         if i == 0:
             tracker.init(frame, tuple(float(v) for v in first_gt))  # type: ignore[arg-type]
             boxes[0], scores[0] = first_gt, 1.0
@@ -59,5 +69,5 @@ def run_sequence(
         result = tracker.update(frame)
         elapsed += time.perf_counter() - t0
         boxes[i], scores[i] = result.box_xywh, result.score
-    metrics = evaluate_sequence(seq.name, boxes, seq.boxes_xywh_px[:n])
+    metrics = evaluate_sequence(seq.name, boxes, gt[:n])
     return SequenceRun(name, seq.name, boxes, scores, metrics, elapsed, n - 1)

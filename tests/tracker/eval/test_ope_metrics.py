@@ -54,3 +54,28 @@ def test_overall_averages_sequences_equally() -> None:
 def test_shape_mismatch_is_an_error() -> None:
     with pytest.raises(ValueError, match="toy"):
         evaluate_sequence("toy", PRED[:3], GT)
+
+
+def test_run_starts_at_the_first_frame_with_a_box(tmp_path) -> None:
+    from tests.tracker.train.synthetic import write_synthetic_got10k
+    from tracker.eval.runner import run_sequence
+    from tracker.train.datasets import read_got10k
+    from tracker.types import TrackResult
+
+    root = write_synthetic_got10k(tmp_path / "d", sequences=1, frames=4)
+    gt_file = root / "SYN_000" / "groundtruth.txt"
+    rows = gt_file.read_text().splitlines()
+    gt_file.write_text("\n".join(["0,0,0,0", *rows[1:]]) + "\n")
+    (seq,) = read_got10k(root)
+
+    class Still:
+        def init(self, frame, box) -> None:
+            self.box = tuple(box)
+
+        def update(self, frame) -> TrackResult:
+            return TrackResult(self.box, 1.0, False)
+
+    run = run_sequence("still", Still, seq)
+    assert run.updates == 2 and run.metrics.frames == 3
+    expected = [float(v) for v in rows[1].split(",")]
+    assert run.boxes_xywh_px[0].tolist() == expected
