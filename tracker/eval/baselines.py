@@ -27,9 +27,8 @@ __all__ = [
 BASELINES = ("csrt", "kcf", "mil")
 _CONTRIB = ("csrt", "kcf")
 CONTRIB_FIX = (
-    "pip uninstall -y opencv-python-headless && "
-    'pip install "opencv-contrib-python-headless>=4.8"  (or: pip install ".[contrib]" after '
-    "the uninstall)"
+    "pip uninstall -y opencv-python-headless opencv-contrib-python-headless && "
+    'pip install "opencv-contrib-python-headless>=4.8" (see docs/training.md)'
 )
 
 
