@@ -50,5 +50,6 @@ sim:
   api_port: 14540
   select_target: true
 
-recorder:
-  enabled: false
+recorder:                      # every flight is recorded (docs/recording.md);
+  enabled: true                #   under <--out>/recordings/ for follow run
+  out_dir: ../runs/recordings

@@ -14,7 +14,7 @@ def recorder_config_from_app(config: AppConfig) -> RecorderConfig:
     fps = getattr(config.source, "fps", None) or 30.0
     return RecorderConfig(
         enabled=rec.enabled,
-        video_format=VideoFormat.MP4,
+        video_format=VideoFormat.PNG if rec.lossless else VideoFormat.MP4,
         segment_duration_s=rec.segment_s,
         video_fps=float(fps),
         queue_size=rec.queue_size,

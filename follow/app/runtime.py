@@ -305,6 +305,7 @@ class FollowApp:
         """Disengage, then hold or land as configured; never raises."""
         now = self.clock()
         decision = self.supervisor.disengage(now)
+        self._record_operator("disengage", reason="shutdown")
         try:
             await self._execute(list(decision.actions))
             self._drain_transitions()
@@ -369,7 +370,10 @@ class FollowApp:
             live.last_frame_s = frame.t_capture_s
             sup.on_frame(frame.t_capture_s)
         update = self.worker.results.take()
+        consumed: TrackUpdate | None = None
+        estimate: TargetEstimate | None = None
         if update is not None and update.generation == self.worker.generation:
+            consumed = update
             live.track = update
             actions += sup.on_track(update, now)
             size = frame_size_of(frame, self.scenario)
@@ -378,7 +382,6 @@ class FollowApp:
             if estimate is not None:
                 live.estimate = estimate
                 live.estimate_frame_s = update.t_capture_s
-            self._record_result(update, estimate)
         actions += sup.tick(now)
         await self._execute(actions)
         fresh = (
@@ -398,6 +401,7 @@ class FollowApp:
                 self.recorder.record_setpoint(command, sent_s)
         if self.recorder is not None:
             self.recorder.record_telemetry(tel, t_s=now)
+            self._record_tick(now, dt_s, tel, consumed, estimate)
         self._sample(now, tel, frame)
         self._drain_transitions()
 
@@ -449,6 +453,7 @@ class FollowApp:
             loop.call_soon_threadsafe(self._after_watchdog_trip)
 
     def _after_watchdog_trip(self) -> None:
+        self._record_operator("watchdog_trip")
         self.supervisor.on_watchdog_trip(self.clock())
         self.controller.reset()
         self._drain_transitions()
@@ -476,6 +481,7 @@ class FollowApp:
         self.controller.reset()
         self.live.estimate = None
         future = self.worker.select(frame, box_xywh_px)
+        self._record_operator("select", frame_index=frame.index, box_xywh_px=box_xywh_px)
         self._drain_transitions()
         return True, decision.reason, future
 
@@ -499,12 +505,14 @@ class FollowApp:
         assert self.worker is not None
         self.worker.cancel()
         decision = self.supervisor.cancel(self.clock())
+        self._record_operator("cancel")
         self.live.estimate = None
         return decision.accepted, decision.reason, list(decision.actions)
 
     async def engage(self) -> tuple[bool, str]:
         """Start following, or say why not."""
         decision = self.supervisor.engage(self.clock())
+        self._record_operator("engage", accepted=decision.accepted, reason=decision.reason)
         await self._execute(list(decision.actions))
         self._drain_transitions()
         return decision.accepted, decision.reason
@@ -512,6 +520,7 @@ class FollowApp:
     async def disengage(self) -> tuple[bool, str]:
         """Stop following (keep tracking)."""
         decision = self.supervisor.disengage(self.clock())
+        self._record_operator("disengage")
         await self._execute(list(decision.actions))
         self._drain_transitions()
         return decision.accepted, decision.reason
@@ -704,17 +713,32 @@ class FollowApp:
             )
         )
 
-    def _record_result(self, update: TrackUpdate, estimate: TargetEstimate | None) -> None:
-        if self.recorder is None:
-            return
+    def _record_tick(
+        self,
+        now: float,
+        dt_s: float,
+        tel: Telemetry,
+        update: TrackUpdate | None,
+        estimate: TargetEstimate | None,
+    ) -> None:
+        """One control tick as the replay needs it (docs/replay.md)."""
+        assert self.recorder is not None
         self.recorder.record_result(
-            update.frame_index,
+            update.frame_index if update is not None else -1,
             track=update,
             estimate=estimate,
             command=self.live.raw_command,
             safe_command=self.live.command,
             state=self.state,
+            t_s=now,
+            dt_s=dt_s,
+            telemetry=tel,
+            sending=self.live.sending and self.link is not None and self.link.offboard_active,
         )
+
+    def _record_operator(self, action: str, **fields: Any) -> None:
+        if self.recorder is not None:
+            self.recorder.record_event("operator", self.clock(), action=action, **fields)
 
     def _drain_transitions(self) -> None:
         for tr in self.supervisor.pop_transitions():

@@ -26,7 +26,14 @@ class RecorderConfig(Section):
         description="Items waiting for the writer; more are dropped, counted.",
     )
     segment_s: float = Field(
-        default=60.0, ge=1.0, le=3600.0, description="Start a new video segment after this (s)."
+        default=1.0,
+        ge=0.2,
+        le=3600.0,
+        description="Start a new video segment after this (s); a killed process loses at "
+        "most the open segment.",
+    )
+    lossless: bool = Field(
+        default=False, description="Store frames as PNG image chunks instead of MP4 segments."
     )
     max_total_mb: float = Field(
         default=2000.0, gt=0.0, le=1_000_000.0, description="Stop recording past this size (MB)."

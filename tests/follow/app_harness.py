@@ -45,6 +45,7 @@ def app_config(
         f"sim.api_port={port}",
         f"flight.url=udpin://127.0.0.1:{port}",
         "flight.land_on_exit=false",
+        "recorder.enabled=false",
     ]
     if setpoint_log is not None:
         base.append(f"sim.vehicle_setpoint_log={setpoint_log}")
