@@ -86,6 +86,11 @@ def _result_name(exc: BaseException) -> str:
     return str(getattr(result, "name", type(exc).__name__))
 
 
+def _ready_to_fly(t: Telemetry) -> bool:
+    """The health gate: MAVSDK's health checks hold and a position and home have arrived."""
+    return t.health_ok and t.home_valid and t.t_position_s > 0.0 and t.t_attitude_s > 0.0
+
+
 class MavsdkFlightLink:
     """The ``FlightLink`` over MAVSDK; see the module docstring.
 
@@ -193,7 +198,7 @@ class MavsdkFlightLink:
         if not self.require_health:
             return
         try:
-            healthy = await self.wait_telemetry(lambda t: t.health_ok, cfg.health_timeout_s)
+            healthy = await self.wait_telemetry(_ready_to_fly, cfg.health_timeout_s)
         except BaseException:  # cancelled while waiting: release everything
             await self.close()
             raise
