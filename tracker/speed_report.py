@@ -7,6 +7,7 @@ Driven by ``bench/tracker_speed.py`` and ``follow bench tracker`` (options in
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 from pathlib import Path
 from typing import Any
@@ -156,6 +157,7 @@ def _device_line(
         "gmac_per_frame_official": round(macs["per_frame_official"], 3),
         "params": sum(p.numel() for p in model.parameters()),
         "search_px": 287,
+        "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY", "default"),
     }
     by_name = {s["mode"]: s for s in summaries}
     official_2t = by_name.get(f"official_fp32_{threads}t")

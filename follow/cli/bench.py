@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -51,7 +52,13 @@ def register(subparsers: Any) -> None:
 
 
 def run_tracker_bench(args: argparse.Namespace) -> int:
-    """Run the tracker benchmark and print one JSON line per device."""
+    """Run the tracker benchmark and print one JSON line per device.
+
+    Unless ``OMP_WAIT_POLICY`` is set, it is set to ``PASSIVE`` before torch loads: on a
+    machine shared with other jobs, OpenMP threads that spin while waiting make 2-thread
+    inference many times slower. The policy used is reported in the JSON line.
+    """
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     from tracker.speed_report import run
 
     for line in run(args):
