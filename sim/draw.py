@@ -45,7 +45,8 @@ class ProjectedItem:
     item: DrawItem
     prism_uv: list[np.ndarray]  # (2k, 2) per prism
     prism_ok: list[bool]  # all corners in front of the camera
-    crown_uv_r: list[tuple[np.ndarray, float, np.ndarray]]  # centre, radius px, blob uv
+    # centre, radius px, blob uv and the crown itself, for crowns in front of the camera
+    crown_uv_r: list[tuple[np.ndarray, float, np.ndarray, Crown]]
     bbox: tuple[float, float, float, float] | None  # x0, y0, x1, y1 of all corners
 
     def silhouettes(self) -> list[np.ndarray]:
@@ -59,7 +60,7 @@ class ProjectedItem:
             for uv, ok in zip(self.prism_uv, self.prism_ok, strict=True):
                 if ok:
                     polys.append(cv2.convexHull(uv.astype(np.float32)).reshape(-1, 2))
-        for centre, r, _ in self.crown_uv_r:
+        for centre, r, _, _ in self.crown_uv_r:
             a = np.linspace(0, 2 * np.pi, 16, endpoint=False)
             polys.append((centre + r * np.column_stack([np.cos(a), np.sin(a)])).astype(np.float32))
         return polys
@@ -91,10 +92,10 @@ def project_items(items: list[DrawItem], camera: CameraModel, pose: Pose) -> lis
             d = depth_all[i]
             m = len(c.blob_offsets)
             if d > c.radius_m + 0.2 and np.all(depth_all[i + 1 : i + 1 + m] > 0.2):
-                crowns.append((uv_all[i], fx * c.radius_m / d, uv_all[i + 1 : i + 1 + m]))
+                crowns.append((uv_all[i], fx * c.radius_m / d, uv_all[i + 1 : i + 1 + m], c))
             i += 1 + m
         pts = [uv for uv, ok in zip(prism_uv, prism_ok, strict=True) if ok]
-        pts += [np.vstack([cu - r, cu + r]) for cu, r, _ in crowns]
+        pts += [np.vstack([cu - r, cu + r]) for cu, r, _, _ in crowns]
         bbox = None
         if pts:
             allp = np.vstack(pts)
@@ -179,7 +180,7 @@ def draw_item(
     parts.sort(key=lambda x: -x[0])
     for _, prism, uv in parts:
         _draw_prism(img, prism, uv, cam_pos, sun, off)
-    for (centre, r, blobs), crown in zip(proj.crown_uv_r, proj.item.crowns, strict=True):
+    for centre, r, blobs, crown in proj.crown_uv_r:  # crowns behind the camera are left out
         c = np.round((centre - off) * _SCALE).astype(np.int32)
         base = _shade(crown.colour_bgr, np.array([0.0, 0.0, -1.0]), sun, 0.85)
         cv2.circle(img, (int(c[0]), int(c[1])), int(r * _SCALE), base, -1, cv2.LINE_AA, _SHIFT)

@@ -270,3 +270,12 @@ def test_a_tree_behind_the_target_hides_nothing() -> None:
     cam = SimCamera(_scenario([{"kind": "person", "motion": path}], occluders=[tree]))
     truth = cam.render(Pose(0.0, 0.0, -10.0), 6.0).truth
     assert truth.visible_fraction == pytest.approx(1.0)
+
+
+def test_a_tree_crown_beside_and_behind_the_camera_is_left_out() -> None:
+    # The crown is behind the camera while the trunk base is in front of it (a vehicle
+    # flying out from under a tree): the crown must be skipped, not break the drawing.
+    tree = {"kind": "tree", "centre_ne_m": [1.0, 0.0], "size_m": [6.0, 6.0], "height_m": 9.0}
+    cam = SimCamera(_scenario(occluders=[tree]))
+    frame = cam.render(Pose(0.0, 0.0, -8.0, yaw_rad=0.0), 1.0)
+    assert frame.image_bgr.shape == (cam.scenario.camera.height_px, cam.scenario.camera.width_px, 3)
