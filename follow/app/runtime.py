@@ -205,15 +205,19 @@ class FollowApp:
                     cfg.sim.vehicle_setpoint_log,
                 )
             )
-        self.link = MavsdkFlightLink(cfg.flight)
-        await stack.enter_async_context(self.link)
-        camera = self.scenario.camera_model() if cfg.camera.from_scenario else cfg.camera.model()
-        self.estimator = TargetEstimator(camera, cfg.estimator)
         self.source = make_source(
             cfg.source, scenario=self.scenario, pose_provider=self._pose_for_camera
         )
-        await asyncio.to_thread(self.source.__enter__)
-        stack.callback(self.source.__exit__, None, None, None)
+        # Building the sim camera takes seconds (its ground map): overlap it with connecting.
+        source_ready = asyncio.ensure_future(asyncio.to_thread(self.source.__enter__))
+        stack.push_async_callback(_close_when_started, source_ready, self.source)
+        self.link = MavsdkFlightLink(cfg.flight)
+        await stack.enter_async_context(self.link)
+        camera = (
+            self.scenario.camera_model() if cfg.camera.from_scenario else cfg.camera.model()
+        )
+        self.estimator = TargetEstimator(camera, cfg.estimator)
+        await source_ready
         truth_of = getattr(self.source, "truth_for", None)
         fps = float(getattr(self.source, "fps", 30.0) or 30.0)
         tracker = await asyncio.to_thread(build_frame_tracker, cfg.tracker, truth_of, fps)
@@ -794,6 +798,13 @@ class FollowApp:
                 self.config.controller.follow_distance_m,
             )
         return summary
+
+
+async def _close_when_started(started: asyncio.Future[Any], source: FrameSource) -> None:
+    """Close a source whose start ran in a thread, once that start has finished."""
+    with contextlib.suppress(Exception):
+        await started
+    source.__exit__(None, None, None)
 
 
 class _Stop(Exception):
