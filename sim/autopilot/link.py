@@ -9,7 +9,9 @@ from __future__ import annotations
 import ipaddress
 import logging
 import socket
+import struct
 import threading
+import time
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -26,6 +28,35 @@ def _bind_host(remote_host: str) -> str:
         return "0.0.0.0"
 
 
+_SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", None)
+_CMSG_SPACE = socket.CMSG_SPACE(16)  # struct timespec
+
+
+def _enable_kernel_timestamps(sock: socket.socket) -> bool:
+    """Ask the kernel to stamp each datagram's arrival (Linux); False where unsupported."""
+    if _SO_TIMESTAMPNS is None:
+        return False
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+    except OSError:
+        return False
+    return True
+
+
+def _arrival_monotonic_s(ancillary: list[tuple[int, int, bytes]]) -> float | None:
+    """The kernel's arrival time of a datagram on the monotonic clock, if it gave one.
+
+    The kernel stamps on the wall clock; the offset to the monotonic clock is taken now,
+    which is exact to well under a millisecond between clock adjustments. So a vehicle
+    that was itself descheduled still logs when each setpoint really arrived.
+    """
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= 16:
+            sec, nsec = struct.unpack("qq", data[:16])
+            return sec + nsec * 1e-9 - (time.time() - time.monotonic())
+    return None
+
+
 class MavlinkUdpLink:
     """A UDP socket with a MAVLink encoder (system 1, component 1) and a decoder."""
 
@@ -34,6 +65,7 @@ class MavlinkUdpLink:
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind((_bind_host(remote_host), 0))
         self._sock.setblocking(False)
+        self._kernel_stamps = _enable_kernel_timestamps(self._sock)
         self._remote: tuple[str, int] = (remote_host, remote_port)
         self._default_remote = self._remote
         self._send_lock = threading.Lock()
@@ -78,7 +110,7 @@ class MavlinkUdpLink:
         messages: list[Any] = []
         while True:
             try:
-                data, addr = self._sock.recvfrom(65535)
+                data, ancillary, _flags, addr = self._sock.recvmsg(65535, _CMSG_SPACE)
             except (BlockingIOError, InterruptedError):
                 return messages
             except OSError:
@@ -94,11 +126,13 @@ class MavlinkUdpLink:
             except mavlink.MAVError:
                 self.bad_datagrams += 1
                 continue
+            arrival_s = _arrival_monotonic_s(ancillary) if self._kernel_stamps else None
             for msg in decoded:
                 if msg.get_type() == "BAD_DATA":
                     self.bad_datagrams += 1
                     continue
                 self.received_count += 1
+                msg.arrival_monotonic_s = arrival_s if arrival_s is not None else time.monotonic()
                 messages.append(msg)
 
     def close(self) -> None:

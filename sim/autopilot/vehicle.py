@@ -284,7 +284,7 @@ class SimVehicle:
     def record_setpoint(self, msg: Any) -> None:
         """Log one received setpoint message."""
         record = SetpointRecord(
-            time.monotonic(),
+            float(getattr(msg, "arrival_monotonic_s", None) or time.monotonic()),
             int(msg.coordinate_frame),
             float(msg.vx),
             float(msg.vy),
