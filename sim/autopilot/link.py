@@ -10,6 +10,7 @@ import ipaddress
 import logging
 import socket
 import struct
+import sys
 import threading
 import time
 from typing import Any
@@ -28,7 +29,10 @@ def _bind_host(remote_host: str) -> str:
         return "0.0.0.0"
 
 
-_SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", None)
+# Linux's SO_TIMESTAMPNS (also the control message type); Python names no constant for it.
+_SO_TIMESTAMPNS = getattr(
+    socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswith("linux") else None
+)
 _CMSG_SPACE = socket.CMSG_SPACE(16)  # struct timespec
 
 
