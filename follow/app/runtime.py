@@ -305,7 +305,7 @@ class FollowApp:
         """Disengage, then hold or land as configured; never raises."""
         now = self.clock()
         decision = self.supervisor.disengage(now)
-        self._record_operator("disengage", reason="shutdown")
+        self._record_operator("disengage", now, reason="shutdown")
         try:
             await self._execute(list(decision.actions))
             self._drain_transitions()
@@ -401,7 +401,7 @@ class FollowApp:
                 self.recorder.record_setpoint(command, sent_s)
         if self.recorder is not None:
             self.recorder.record_telemetry(tel, t_s=now)
-            self._record_tick(now, dt_s, tel, consumed, estimate)
+            self._record_tick(now, dt_s, tel, consumed, estimate, frame)
         self._sample(now, tel, frame)
         self._drain_transitions()
 
@@ -453,8 +453,9 @@ class FollowApp:
             loop.call_soon_threadsafe(self._after_watchdog_trip)
 
     def _after_watchdog_trip(self) -> None:
-        self._record_operator("watchdog_trip")
-        self.supervisor.on_watchdog_trip(self.clock())
+        now = self.clock()
+        self._record_operator("watchdog_trip", now)
+        self.supervisor.on_watchdog_trip(now)
         self.controller.reset()
         self._drain_transitions()
 
@@ -473,7 +474,8 @@ class FollowApp:
             return False, f"selected box {w:.0f}x{h:.0f} px is smaller than 4x4 px", None
         if x + w <= 0 or y + h <= 0 or x >= frame.width_px or y >= frame.height_px:
             return False, "selected box lies outside the image", None
-        decision = self.supervisor.select(self.clock())
+        now = self.clock()
+        decision = self.supervisor.select(now)
         if not decision.accepted:
             return False, decision.reason, None
         assert self.estimator is not None
@@ -481,7 +483,7 @@ class FollowApp:
         self.controller.reset()
         self.live.estimate = None
         future = self.worker.select(frame, box_xywh_px)
-        self._record_operator("select", frame_index=frame.index, box_xywh_px=box_xywh_px)
+        self._record_operator("select", now, frame_index=frame.index, box_xywh_px=box_xywh_px)
         self._drain_transitions()
         return True, decision.reason, future
 
@@ -495,7 +497,9 @@ class FollowApp:
         try:
             await asyncio.wait_for(asyncio.wrap_future(future), 10.0)
         except Exception as exc:  # the tracker refused the box: back to IDLE
-            self.supervisor.cancel(self.clock())
+            now = self.clock()
+            self.supervisor.cancel(now)
+            self._record_operator("cancel", now, reason="tracker refused the selection")
             self._drain_transitions()
             return False, f"tracker refused the selection: {exc}"
         return True, reason
@@ -504,23 +508,26 @@ class FollowApp:
         """Forget the target."""
         assert self.worker is not None
         self.worker.cancel()
-        decision = self.supervisor.cancel(self.clock())
-        self._record_operator("cancel")
+        now = self.clock()
+        decision = self.supervisor.cancel(now)
+        self._record_operator("cancel", now)
         self.live.estimate = None
         return decision.accepted, decision.reason, list(decision.actions)
 
     async def engage(self) -> tuple[bool, str]:
         """Start following, or say why not."""
-        decision = self.supervisor.engage(self.clock())
-        self._record_operator("engage", accepted=decision.accepted, reason=decision.reason)
+        now = self.clock()
+        decision = self.supervisor.engage(now)
+        self._record_operator("engage", now, accepted=decision.accepted, reason=decision.reason)
         await self._execute(list(decision.actions))
         self._drain_transitions()
         return decision.accepted, decision.reason
 
     async def disengage(self) -> tuple[bool, str]:
         """Stop following (keep tracking)."""
-        decision = self.supervisor.disengage(self.clock())
-        self._record_operator("disengage")
+        now = self.clock()
+        decision = self.supervisor.disengage(now)
+        self._record_operator("disengage", now)
         await self._execute(list(decision.actions))
         self._drain_transitions()
         return decision.accepted, decision.reason
@@ -555,6 +562,7 @@ class FollowApp:
 
     async def _command_loop(self) -> None:
         from follow.app.commands import handle_command
+        from follow.mqtt.commands import SetCommand
 
         while True:
             command = await self.mqtt.next_command(timeout_s=0.5)
@@ -563,6 +571,8 @@ class FollowApp:
             if self.recorder is not None:
                 self.recorder.record_mqtt("in", command.name, repr(command))
             accepted, reason = await handle_command(self, command)
+            if accepted and isinstance(command, SetCommand):
+                self._record_operator("set", params=dict(command.params))
             if accepted:
                 await self.mqtt.accept(command)
             else:
@@ -720,8 +730,10 @@ class FollowApp:
         tel: Telemetry,
         update: TrackUpdate | None,
         estimate: TargetEstimate | None,
+        frame: Frame | None,
     ) -> None:
-        """One control tick as the replay needs it (docs/replay.md)."""
+        """One control tick as the replay needs it (docs/replay.md): ``camera_*`` name the
+        newest camera frame the tick saw (the supervisor's stall clock and the box scale)."""
         assert self.recorder is not None
         self.recorder.record_result(
             update.frame_index if update is not None else -1,
@@ -734,11 +746,16 @@ class FollowApp:
             dt_s=dt_s,
             telemetry=tel,
             sending=self.live.sending and self.link is not None and self.link.offboard_active,
+            camera_frame_index=frame.index if frame is not None else None,
+            camera_t_capture_s=frame.t_capture_s if frame is not None else None,
+            camera_size_px=[frame.width_px, frame.height_px] if frame is not None else None,
         )
 
-    def _record_operator(self, action: str, **fields: Any) -> None:
+    def _record_operator(self, action: str, t_s: float | None = None, **fields: Any) -> None:
+        """Record an operator action at ``t_s``, the time given to the supervisor."""
         if self.recorder is not None:
-            self.recorder.record_event("operator", self.clock(), action=action, **fields)
+            t = self.clock() if t_s is None else t_s
+            self.recorder.record_event("operator", t, action=action, **fields)
 
     def _drain_transitions(self) -> None:
         for tr in self.supervisor.pop_transitions():
