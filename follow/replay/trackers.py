@@ -1,0 +1,51 @@
+"""Trackers a replay can re-run on recorded frames: SiamAPN (trained or untrained) or an
+OpenCV baseline from ``tracker.eval``. Each takes BGR images (``init(image, box)``,
+``update(image)`` returning a ``TrackResult``-like value)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+from follow.replay.errors import ReplayError
+
+__all__ = ["IMAGE_TRACKERS", "build_image_tracker"]
+
+IMAGE_TRACKERS = ("siamapn", "untrained", "mil", "kcf", "csrt")
+
+
+def build_image_tracker(
+    name: str, weights: Path | None = None, device: str = "cpu", lost_score: float = 0.3
+) -> Any:
+    """A fresh tracker by name; ``siamapn`` needs ``weights``.
+
+    ``untrained`` is SiamAPN with ``tracker.untrained`` weights: it exercises the whole
+    path (a demo, a test), it tracks nothing in particular.
+    """
+    if name in ("siamapn", "untrained"):
+        import tracker
+
+        if name == "siamapn":
+            if weights is None:
+                raise ReplayError("--tracker siamapn needs --weights FILE")
+            try:
+                model = tracker.load_siamapn(weights, device=device)
+            except (OSError, tracker.CheckpointError) as exc:
+                raise ReplayError(f"cannot load weights {weights}: {exc}") from exc
+        else:
+            from tracker.untrained import untrained_with_valid_anchors
+
+            model = untrained_with_valid_anchors().to(device)
+        config = dataclasses.replace(tracker.TrackerConfig(), lost_score_threshold=lost_score)
+        return tracker.SiamAPNTracker(model, config, device=device)
+    if name in ("mil", "kcf", "csrt"):
+        from tracker.eval.baselines import ContribTrackerMissingError, OpenCVTracker
+
+        try:
+            return OpenCVTracker(name)
+        except ContribTrackerMissingError as exc:
+            raise ReplayError(str(exc)) from exc
+    raise ReplayError(
+        f"unknown tracker {name!r} (choose from recorded, {', '.join(IMAGE_TRACKERS)})"
+    )
