@@ -57,6 +57,13 @@ class ReplayRow:
             "dt_s": self.dt_s,
             "frame_index": self.frame_index,
             "camera_frame_index": self.camera_frame_index,
+            "vehicle": {
+                "north_m": self.telemetry.north_m,
+                "east_m": self.telemetry.east_m,
+                "height_m": self.telemetry.height_m,
+                "yaw_deg": self.telemetry.yaw_deg,
+                "flight_mode": self.telemetry.flight_mode.value,
+            },
             "replayed": {
                 "command": command_to_dict(out.command),
                 "safe_command": command_to_dict(out.safe_command),

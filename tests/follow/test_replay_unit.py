@@ -1,0 +1,108 @@
+"""Replay building blocks without the sim: recorded values back into value objects,
+operator actions in time order, the pipeline's determinism, log modes, the progress bar."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+
+import pytest
+
+from follow.config import load_config
+from follow.recording.jsonable import to_jsonable
+from follow.replay.log_telemetry import flight_mode_of
+from follow.replay.operator import OperatorTimeline, operator_actions
+from follow.replay.pipeline import ReplayPipeline
+from follow.replay.progress import ProgressBar
+from follow.replay.records import RecordError, telemetry_from, track_from
+from follow.replay.setup import camera_for
+from follow.types import FlightMode, FollowState, Telemetry
+
+
+def _track_dict(box: tuple[float, ...], t_s: float, frame_index: int) -> dict[str, object]:
+    return {"generation": 1, "frame_index": frame_index, "t_capture_s": t_s, "t_result_s": t_s,
+            "box_xywh": list(box), "score": 0.9, "lost": False, "infer_ms": 1.0}  # fmt: skip
+
+
+def _roundtrip(value: object) -> object:
+    return json.loads(json.dumps(to_jsonable(value), allow_nan=False))
+
+
+def test_recorded_values_come_back_bit_for_bit_with_nan_restored() -> None:
+    tel = Telemetry(
+        t_s=12.345678901234567, north_m=1.0 / 3.0, yaw_deg=math.nan, down_m=-10.000000000000002,
+        flight_mode=FlightMode.OFFBOARD, armed=True, in_air=True, connected=True,
+    )  # fmt: skip
+    back = telemetry_from(_roundtrip(tel))  # type: ignore[arg-type]
+    assert back.north_m == tel.north_m and back.down_m == tel.down_m and back.t_s == tel.t_s
+    assert math.isnan(back.yaw_deg)
+    assert back.flight_mode == FlightMode.OFFBOARD and back.armed and back.connected
+    track = track_from(_track_dict((1.5, 2, 3, 4), 3.0, 7) | {"generation": 2})
+    assert track is not None and track.box_xywh == (1.5, 2.0, 3.0, 4.0) and track.generation == 2
+    with pytest.raises(RecordError):
+        track_from({"box_xywh": [1, 2, 3, 4]})
+
+
+def test_operator_actions_sorted_by_time_and_malformed_counted() -> None:
+    events = [
+        {"kind": "operator", "t_s": 2.0, "action": "engage", "accepted": True},
+        {"kind": "state", "t_s": 1.0},
+        {"kind": "operator", "t_s": 1.0, "action": "select", "frame_index": 3},
+        {"kind": "operator", "action": "cancel"},
+    ]
+    actions, bad = operator_actions(events)
+    assert [a.action for a in actions] == ["select", "engage"] and bad == 1
+    assert actions[0].fields == {"frame_index": 3}
+
+
+def _flying(t_s: float) -> Telemetry:
+    return Telemetry(t_s=t_s, down_m=-9.5, flight_mode=FlightMode.HOLD, armed=True, in_air=True,
+                     health_ok=True, connected=True)  # fmt: skip
+
+
+def _run_pipeline() -> list[tuple[object, ...]]:
+    config = load_config(None, ["camera.from_scenario=false"])
+    pipeline = ReplayPipeline(config, camera_for(config))
+    actions, _ = operator_actions([
+        {"kind": "operator", "t_s": 0.05, "action": "select"},
+        {"kind": "operator", "t_s": 0.5, "action": "engage"},
+    ])  # fmt: skip
+    timeline = OperatorTimeline(actions, pipeline)
+    out = []
+    for i in range(60):
+        t = i / 30.0
+        timeline.apply_until(t, 0.0)
+        box = (300.0 + i, 200.0, 20.0, 50.0)
+        update = track_from(_track_dict(box, t, i))
+        tick = pipeline.tick(t, 1 / 30.0, _flying(t), t, (640, 480), update if i else None)
+        out.append((tick.state, tick.safe_command, tick.sending))
+    return out
+
+
+def test_the_pipeline_follows_the_operator_and_is_deterministic() -> None:
+    first = _run_pipeline()
+    assert first == _run_pipeline()
+    states = [s for s, _, _ in first]
+    assert states[0] == FollowState.IDLE and states[2] == FollowState.TRACKING
+    assert states[-1] == FollowState.FOLLOWING
+    assert first[-1][2] is True  # sending after the engage
+    assert any(not c.is_zero for _, c, _ in first[20:])
+
+
+def test_log_mode_names_map_to_app_modes() -> None:
+    assert flight_mode_of("GUIDED") == FlightMode.OFFBOARD
+    assert flight_mode_of("POSCTL") == FlightMode.POSCTL
+    assert flight_mode_of("QLAND") == FlightMode.LAND
+    assert flight_mode_of("something") == FlightMode.UNKNOWN
+
+
+def test_progress_bar_prints_plain_lines_off_a_terminal() -> None:
+    stream = io.StringIO()
+    bar = ProgressBar(20, "replay", stream=stream)
+    for i in range(1, 21):
+        bar.update(i)
+    bar.close()
+    lines = stream.getvalue().splitlines()
+    assert lines[-1].startswith("replay [") and "100% 20/20" in lines[-1]
+    assert 5 <= len(lines) <= 12
