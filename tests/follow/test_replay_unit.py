@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 import json
 import math
+from typing import Any
 
 import pytest
 
@@ -17,7 +18,7 @@ from follow.replay.pipeline import ReplayPipeline
 from follow.replay.progress import ProgressBar
 from follow.replay.records import RecordError, telemetry_from, track_from
 from follow.replay.setup import camera_for
-from follow.types import FlightMode, FollowState, Telemetry
+from follow.types import FlightMode, FollowState, Telemetry, VelocityCommand
 
 
 def _track_dict(box: tuple[float, ...], t_s: float, frame_index: int) -> dict[str, object]:
@@ -45,7 +46,7 @@ def test_recorded_values_come_back_bit_for_bit_with_nan_restored() -> None:
 
 
 def test_operator_actions_sorted_by_time_and_malformed_counted() -> None:
-    events = [
+    events: list[dict[str, Any]] = [
         {"kind": "operator", "t_s": 2.0, "action": "engage", "accepted": True},
         {"kind": "state", "t_s": 1.0},
         {"kind": "operator", "t_s": 1.0, "action": "select", "frame_index": 3},
@@ -61,7 +62,7 @@ def _flying(t_s: float) -> Telemetry:
                      health_ok=True, connected=True)  # fmt: skip
 
 
-def _run_pipeline() -> list[tuple[object, ...]]:
+def _run_pipeline() -> list[tuple[FollowState, VelocityCommand, bool]]:
     config = load_config(None, ["camera.from_scenario=false"])
     pipeline = ReplayPipeline(config, camera_for(config))
     actions, _ = operator_actions([
