@@ -20,7 +20,7 @@ class RecorderConfig(Section):
     )
     video: bool = Field(default=True, description="Record the camera frames as video.")
     queue_size: int = Field(
-        default=64,
+        default=512,
         ge=1,
         le=10_000,
         description="Items waiting for the writer; more are dropped, counted.",
