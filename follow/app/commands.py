@@ -5,7 +5,9 @@ Each command returns ``(accepted, reason)``; a rejected command changes no state
 
 from __future__ import annotations
 
+import asyncio
 import copy
+import logging
 import math
 from typing import TYPE_CHECKING, Any
 
@@ -18,11 +20,14 @@ from follow.mqtt.commands import (
     SelectCommand,
     SetCommand,
 )
+from follow.types import FollowState
 
 if TYPE_CHECKING:
     from follow.app.runtime import FollowApp
 
-__all__ = ["handle_command", "validate_set_params"]
+__all__ = ["auto_select", "command_loop", "handle_command", "validate_set_params"]
+
+_log = logging.getLogger(__name__)
 
 _SELECT_MAX_AGE_S = 2.0
 
@@ -83,3 +88,53 @@ def _set(app: FollowApp, command: SetCommand) -> tuple[bool, str]:
     for name, value in command.params:
         app.controller.set_param(name, value)
     return True, "set " + ", ".join(f"{k}={v}" for k, v in command.params)
+
+
+async def auto_select(app: FollowApp) -> None:
+    """The demo's operator: select the scenario's target, then engage when allowed."""
+    assert app.source is not None and app.pump is not None
+    truth_for = getattr(app.source, "truth_for", None)
+    if truth_for is None:
+        _log.warning("auto-select needs the sim camera; waiting for an operator instead")
+        return
+    while True:
+        frame = app.pump.latest
+        truth = truth_for(frame.index) if frame is not None else None
+        box = getattr(truth, "box_xywh_px", None)
+        if box is not None and getattr(truth, "visible_fraction", 0.0) > 0.8:
+            ok, reason = await app.select_and_wait(box, frame)
+            _log.info("auto-select: %s", reason)
+            if ok:
+                break
+        await asyncio.sleep(0.1)
+    if not app.options.auto_engage:
+        return
+    while app.supervisor.state == FollowState.TRACKING:
+        blocker = app.supervisor.engage_blocker(app.clock())
+        if blocker is None:
+            ok, reason = await app.engage()
+            _log.info("auto-engage: %s", reason)
+            if ok:
+                return
+        await asyncio.sleep(0.1)
+
+
+async def command_loop(app: FollowApp) -> None:
+    from follow.app.commands import handle_command
+    from follow.mqtt.commands import SetCommand
+
+    while True:
+        command = await app.mqtt.next_command(timeout_s=0.5)
+        if command is None:
+            continue
+        if app.recorder is not None:
+            app.recorder.record_mqtt("in", command.name, repr(command))
+        accepted, reason = await handle_command(app, command)
+        if accepted and isinstance(command, SetCommand):
+            app._record_operator("set", params=dict(command.params))
+        if accepted:
+            await app.mqtt.accept(command)
+        else:
+            await app.mqtt.reject(command, reason)
+        if app.recorder is not None:
+            app.recorder.record_mqtt("out", "reply", {"accepted": accepted, "reason": reason})

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import logging
 import math
 import signal
@@ -29,21 +30,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cv2
-
 from follow import actions as act
-from follow.app.backends import build_frame_tracker, weights_identity
+from follow.app import commands, publishing, summary
+from follow.app.backends import build_frame_tracker
 from follow.app.frames import FramePump
-from follow.app.metrics import RunMetrics, TrajectorySample
+from follow.app.metrics import RunMetrics
 from follow.app.report import (
     AnnotatedVideoWriter,
     annotate_frame,
-    write_summary,
-    write_trajectory_plot,
 )
 from follow.app.tracking import TrackingWorker, TrackUpdate
 from follow.app.watchdog import Watchdog
-from follow.config import AppConfig, ConfigError, config_digest
+from follow.config import AppConfig, ConfigError
 from follow.controller import FollowController
 from follow.deadman import DeadManSwitch
 from follow.estimator import TargetEstimator
@@ -156,6 +154,9 @@ class FollowApp:
             self._install_signal_handlers()
         async with contextlib.AsyncExitStack() as stack:
             await self._open(stack)
+            # Everything loaded so far lives for the whole run: keep it out of the
+            # collector's full passes, which would otherwise pause the control loop.
+            gc.freeze()
             try:
                 await self._prepare_flight()
                 self._world_t0_s = self.clock()
@@ -164,13 +165,13 @@ class FollowApp:
                     tg.create_task(self._control_loop(), name="control")
                     tg.create_task(self._stopper(), name="stopper")
                     if self.mqtt is not None:
-                        tg.create_task(self._command_loop(), name="commands")
+                        tg.create_task(commands.command_loop(self), name="commands")
                         tg.create_task(self.mqtt.run_state_publisher(self.state_dict))
-                        tg.create_task(self._preview_loop(), name="preview")
+                        tg.create_task(publishing.preview_loop(self), name="preview")
                     if self.options.status_line:
-                        tg.create_task(self._status_loop(), name="status")
+                        tg.create_task(publishing.status_loop(self), name="status")
                     if self.config.sim.select_target and not self.options.wait_select:
-                        tg.create_task(self._auto_select(), name="auto-select")
+                        tg.create_task(commands.auto_select(self), name="auto-select")
             except* _Stop:
                 pass
             finally:
@@ -213,9 +214,7 @@ class FollowApp:
         stack.push_async_callback(_close_when_started, source_ready, self.source)
         self.link = MavsdkFlightLink(cfg.flight)
         await stack.enter_async_context(self.link)
-        camera = (
-            self.scenario.camera_model() if cfg.camera.from_scenario else cfg.camera.model()
-        )
+        camera = self.scenario.camera_model() if cfg.camera.from_scenario else cfg.camera.model()
         self.estimator = TargetEstimator(camera, cfg.estimator)
         await source_ready
         truth_of = getattr(self.source, "truth_for", None)
@@ -406,7 +405,7 @@ class FollowApp:
         if self.recorder is not None:
             self.recorder.record_telemetry(tel, t_s=now)
             self._record_tick(now, dt_s, tel, consumed, estimate, frame)
-        self._sample(now, tel, frame)
+        summary.sample_tick(self, now, tel, frame)
         self._drain_transitions()
 
     async def _execute(self, actions: list[act.Action]) -> None:
@@ -536,54 +535,6 @@ class FollowApp:
         self._drain_transitions()
         return decision.accepted, decision.reason
 
-    async def _auto_select(self) -> None:
-        """The demo's operator: select the scenario's target, then engage when allowed."""
-        assert self.source is not None and self.pump is not None
-        truth_for = getattr(self.source, "truth_for", None)
-        if truth_for is None:
-            _log.warning("auto-select needs the sim camera; waiting for an operator instead")
-            return
-        while True:
-            frame = self.pump.latest
-            truth = truth_for(frame.index) if frame is not None else None
-            box = getattr(truth, "box_xywh_px", None)
-            if box is not None and getattr(truth, "visible_fraction", 0.0) > 0.8:
-                ok, reason = await self.select_and_wait(box, frame)
-                _log.info("auto-select: %s", reason)
-                if ok:
-                    break
-            await asyncio.sleep(0.1)
-        if not self.options.auto_engage:
-            return
-        while self.supervisor.state == FollowState.TRACKING:
-            blocker = self.supervisor.engage_blocker(self.clock())
-            if blocker is None:
-                ok, reason = await self.engage()
-                _log.info("auto-engage: %s", reason)
-                if ok:
-                    return
-            await asyncio.sleep(0.1)
-
-    async def _command_loop(self) -> None:
-        from follow.app.commands import handle_command
-        from follow.mqtt.commands import SetCommand
-
-        while True:
-            command = await self.mqtt.next_command(timeout_s=0.5)
-            if command is None:
-                continue
-            if self.recorder is not None:
-                self.recorder.record_mqtt("in", command.name, repr(command))
-            accepted, reason = await handle_command(self, command)
-            if accepted and isinstance(command, SetCommand):
-                self._record_operator("set", params=dict(command.params))
-            if accepted:
-                await self.mqtt.accept(command)
-            else:
-                await self.mqtt.reject(command, reason)
-            if self.recorder is not None:
-                self.recorder.record_mqtt("out", "reply", {"accepted": accepted, "reason": reason})
-
     def _validate_set(self, params: dict[str, Any]) -> str | None:
         from follow.app.commands import validate_set_params
 
@@ -599,76 +550,8 @@ class FollowApp:
     # ---- publishing, status and outputs ----------------------------------------------
 
     def state_dict(self) -> dict[str, Any]:
-        """The published state: follow state, box, score, fps, latency, command, telemetry."""
-        tel, live = self.live.telemetry, self.live
-        stats = self.worker.stats() if self.worker else None
-        track = live.track
-        cmd = live.command
-        return {
-            **self.supervisor.snapshot(self.clock()),
-            "box_xywh_px": list(track.box_xywh) if track else None,
-            "score": track.score if track else None,
-            "lost": track.lost if track else None,
-            "tracker_fps": round(stats.fps, 2) if stats else None,
-            "tracker_latency_ms_p50": round(stats.infer_ms_p50, 1) if stats else None,
-            "command": {
-                "forward_m_s": cmd.forward_m_s,
-                "right_m_s": cmd.right_m_s,
-                "down_m_s": cmd.down_m_s,
-                "yaw_rate_deg_s": cmd.yaw_rate_deg_s,
-            },
-            "sending_setpoints": live.sending,
-            "range_m": live.estimate.range_m if live.estimate else None,
-            "telemetry": {
-                "connected": tel.connected,
-                "armed": tel.armed,
-                "in_air": tel.in_air,
-                "flight_mode": tel.flight_mode.value,
-                "height_m": round(tel.height_m, 2),
-                "north_m": round(tel.north_m, 2),
-                "east_m": round(tel.east_m, 2),
-                "yaw_deg": round(tel.yaw_deg, 1),
-                "battery_pct": tel.battery_remaining_pct,
-            },
-        }
-
-    async def _preview_loop(self) -> None:
-        while True:
-            await asyncio.sleep(1.0 / max(0.1, self.config.mqtt.preview_hz))
-            frame = self.pump.latest if self.pump else None
-            if frame is None or not self.mqtt.connected:
-                continue
-            jpeg = await asyncio.to_thread(self._preview_jpeg, frame)
-            if jpeg is not None:
-                await self.mqtt.publish_preview(
-                    jpeg, self.mqtt.frame_ts_of(frame.t_capture_s), frame.width_px, frame.height_px
-                )
-
-    def _preview_jpeg(self, frame: Frame) -> bytes | None:
-        track = self.live.track
-        img = annotate_frame(
-            frame.image_bgr, self.state, track.box_xywh if track else None,
-            track.score if track else None, self.live.command, self.world_time_s(),
-        )  # fmt: skip
-        img = cv2.resize(img, (320, int(320 * frame.height_px / frame.width_px)))
-        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 70])
-        return buf.tobytes() if ok else None
-
-    async def _status_loop(self) -> None:
-        while True:
-            await asyncio.sleep(0.5)
-            s = self.state_dict()
-            tel = s["telemetry"]
-            line = (
-                f"\r[{self.world_time_s():6.1f}s] {s['state']:<9} "
-                f"mode {tel['flight_mode']:<9} h {tel['height_m']:5.1f} m  "
-                f"range {fmt(s['range_m'], '5.1f')} m  score {fmt(s['score'], '4.2f')}  "
-                f"trk {fmt(s['tracker_fps'], '4.1f')} fps  "
-                f"cmd fwd {s['command']['forward_m_s']:+4.1f} "
-                f"yaw {s['command']['yaw_rate_deg_s']:+5.1f}"
-            )
-            sys.stderr.write(line.ljust(110))
-            sys.stderr.flush()
+        """The published state (see ``follow.app.publishing.state_dict``)."""
+        return publishing.state_dict(self)
 
     async def _stopper(self) -> None:
         duration = self.options.duration_s
@@ -697,35 +580,6 @@ class FollowApp:
                 track.score if track else None, self.live.command, self.world_time_s(),
             )
         )  # fmt: skip
-
-    def _sample(self, now: float, tel: Telemetry, frame: Frame | None) -> None:
-        truth = None
-        if frame is not None and hasattr(self.source, "truth_for"):
-            truth = self.source.truth_for(frame.index)  # type: ignore[union-attr]
-        target_ne = None
-        distance = None
-        centring = None
-        if truth is not None:
-            pos = truth.target_position_ned_m
-            target_ne = (float(pos[0]), float(pos[1]))
-            distance = math.hypot(target_ne[0] - tel.north_m, target_ne[1] - tel.east_m)
-            if frame is not None and frame.index != self._last_truth_frame:
-                self._last_truth_frame = frame.index
-                centring = self.metrics.on_frame_truth(
-                    self.state, truth.box_xywh_px, frame.width_px, frame.height_px
-                )
-        self.metrics.add_sample(
-            TrajectorySample(
-                t_s=now - self._start_s,
-                state=self.state,
-                drone_ne_m=(tel.north_m, tel.east_m),
-                drone_height_m=tel.height_m,
-                target_ne_m=target_ne,
-                distance_m=distance,
-                centring_error_norm=centring,
-                estimated_range_m=self.live.estimate.range_m if self.live.estimate else None,
-            )
-        )
 
     def _record_tick(
         self,
@@ -777,44 +631,8 @@ class FollowApp:
             self.recorder.record_fault(where, detail)
 
     def _finish(self) -> dict[str, Any]:
-        end = self.clock() - self._start_s
-        summary: dict[str, Any] = self.metrics.summary(end)
-        stats = self.worker.stats() if self.worker else None
-        summary.update(
-            {
-                "duration_s": round(end, 2),
-                "stop_reason": self._stop_reason,
-                "config_digest": config_digest(self.config),
-                "config_version": self.config.version,
-                "tracker": weights_identity(self.config.tracker),
-                "tracker_fps": stats.fps if stats else None,
-                "tracker_infer_ms_p50": stats.infer_ms_p50 if stats else None,
-                "frames_pumped": self.pump.frames if self.pump else 0,
-                "frames_skipped_by_tracker": stats.frames_skipped if stats else 0,
-                "watchdog_trips": self.deadman.trips,
-                "faults": self.faults,
-                "transitions": [
-                    {
-                        "t_s": round(tr.t_s - self._start_s, 3),
-                        "from": tr.from_state.value,
-                        "to": tr.to_state.value,
-                        "reason": tr.reason,
-                    }
-                    for tr in self.supervisor.transitions
-                ],
-            }
-        )
-        if self.recorder is not None:
-            summary["recording"] = str(self.recorder.flight_dir)
-        out = self.options.out_dir
-        if out is not None:
-            write_summary(out / "summary.json", summary)
-            write_trajectory_plot(
-                out / "trajectory.png",
-                self.metrics.samples,
-                self.config.controller.follow_distance_m,
-            )
-        return summary
+        """Reduce the run to its summary and write the outputs."""
+        return summary.finish_summary(self)
 
 
 async def _close_when_started(started: asyncio.Future[Any], source: FrameSource) -> None:
@@ -826,11 +644,6 @@ async def _close_when_started(started: asyncio.Future[Any], source: FrameSource)
 
 class _Stop(Exception):
     """Ends the task group for a safe shutdown."""
-
-
-def fmt(value: float | None, spec: str) -> str:
-    """A number formatted, or dashes when unknown."""
-    return "-" if value is None else format(value, spec)
 
 
 def frame_size_of(frame: Frame | None, scenario: Any) -> tuple[int, int]:

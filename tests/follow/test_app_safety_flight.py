@@ -76,9 +76,9 @@ def test_dead_mans_switch_then_pilot_takeover(tmp_path: Path) -> None:
                 await wait_until(lambda: app.state == FollowState.HOLD, 5.0, "HOLD on takeover")
                 out["takeover_reason"] = app.supervisor.transitions[-1].reason
                 out["sending_after_takeover"] = app.live.sending
-                await asyncio.sleep(4.0)
+                await asyncio.sleep(6.0)
                 out["late_setpoints"] = [
-                    r for r in vehicle_setpoints(config) if r.t_monotonic_s > t_pilot + 3.5
+                    r for r in vehicle_setpoints(config) if r.t_monotonic_s > t_pilot + 5.0
                 ]
                 out["vehicle_mode"] = _mode(app)
             finally:

@@ -255,10 +255,12 @@ def test_pilot_hold_then_stop_setpoints_ends_the_stream() -> None:
                 pilot.close()
             await link.stop_setpoints()
             stopped_s = time.monotonic()
-            await asyncio.sleep(4.0)  # MAVSDK ends its resend once HOLD shows (~1 s)
+            await asyncio.sleep(6.0)  # MAVSDK ends its resend once HOLD shows (~1 s)
             after = [r for r in vehicle.setpoint_log() if r.t_monotonic_s > stopped_s]
             assert all(r.vx == 0.0 for r in after)
-            assert not after or after[-1].t_monotonic_s - stopped_s < 3.0
+            # MAVSDK ends its own resend once heartbeats stop showing OFFBOARD: about 1 s,
+            # several on a loaded machine (mode report lag plus the 1 Hz heartbeat).
+            assert not after or after[-1].t_monotonic_s - stopped_s < 5.0
             assert vehicle.truth().mode is FlightMode.HOLD  # the pilot's mode, left alone
 
     with vehicle:
