@@ -24,7 +24,9 @@ class SiamAPNTrackerConfig(Section):
         default="cpu", min_length=1, description="torch device, e.g. 'cpu', 'cuda:0'."
     )
     precision: Literal["fp32", "fp16", "bf16"] = Field(
-        default="fp32", description="Inference precision (fp16/bf16 only on a GPU)."
+        default="fp32",
+        description="Inference precision: fp32 (exact), bf16 (CPUs with native bf16, or CUDA), "
+        "fp16 (CUDA).",
     )
     lost_score: float = Field(
         default=0.3, ge=0.0, le=1.0, description="A best score below this marks the target lost."

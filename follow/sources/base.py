@@ -5,7 +5,7 @@ from __future__ import annotations
 import threading
 import time
 from types import TracebackType
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, Self, runtime_checkable
 
 import numpy as np
 
@@ -16,6 +16,7 @@ __all__ = [
     "LatestFrameSlot",
     "SourceError",
     "SourceOpenError",
+    "ThreadedSlotSource",
 ]
 
 
@@ -148,3 +149,64 @@ class LatestFrameSlot:
         """Seconds from the last frame (or from creation, before the first) to ``now_s``."""
         last = self._last_put_s if self._last_put_s is not None else self._created_s
         return now_s - last
+
+
+class ThreadedSlotSource:
+    """What every frame source shares: a capture thread feeding a ``LatestFrameSlot``.
+
+    Subclasses set ``config`` (with ``stall_timeout_s``), implement ``start`` (which
+    starts ``self._thread``) and ``ended``, and override what differs.
+    """
+
+    config: Any
+
+    def __init__(self) -> None:
+        self._slot = LatestFrameSlot()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def __enter__(self) -> Self:
+        self.start()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def start(self) -> None:
+        """Open the source and start its thread."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Stop the thread (and wake any waiting consumer)."""
+        self._stop.set()
+        self._slot.close()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+
+    def latest(self) -> Frame | None:
+        """The newest frame, or None before the first."""
+        return self._slot.latest()
+
+    def next_frame(self, timeout_s: float) -> Frame | None:
+        """Wait for a frame newer than the last returned; None on timeout or end."""
+        return self._slot.wait_newer(timeout_s)
+
+    @property
+    def dropped(self) -> int:
+        """Frames replaced before they were taken."""
+        return self._slot.dropped
+
+    @property
+    def frames_captured(self) -> int:
+        """Frames captured so far."""
+        return self._slot.count
+
+    def stalled(self, now_s: float) -> bool:
+        """No new frame for longer than ``config.stall_timeout_s``."""
+        return self._slot.seconds_since_frame(now_s) > self.config.stall_timeout_s

@@ -12,13 +12,12 @@ import logging
 import threading
 import time
 from pathlib import Path
-from types import TracebackType
 
 import cv2
 import numpy as np
 
 from follow.config import FolderSourceConfig
-from follow.sources.base import LatestFrameSlot, SourceOpenError
+from follow.sources.base import SourceOpenError, ThreadedSlotSource
 from follow.types import Frame
 
 __all__ = ["FolderSource"]
@@ -26,7 +25,7 @@ __all__ = ["FolderSource"]
 _log = logging.getLogger(__name__)
 
 
-class FolderSource:
+class FolderSource(ThreadedSlotSource):
     """A ``FrameSource`` over an image folder; see the module docstring."""
 
     def __init__(self, config: FolderSourceConfig, *, paced: bool = True) -> None:
@@ -34,23 +33,9 @@ class FolderSource:
         self.paced = paced
         self.paths: list[Path] = []
         self.unreadable = 0
-        self._slot = LatestFrameSlot()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        super().__init__()
         self._cursor = 0
         self._ended = False
-
-    def __enter__(self) -> FolderSource:
-        self.start()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
     def start(self) -> None:
         """List the images (raising ``SourceOpenError`` if none) and start pacing."""
@@ -64,18 +49,6 @@ class FolderSource:
             self._thread = threading.Thread(target=self._run, name="folder-source", daemon=True)
             self._thread.start()
 
-    def close(self) -> None:
-        """Stop the pacing thread."""
-        self._stop.set()
-        self._slot.close()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-            self._thread = None
-
-    def latest(self) -> Frame | None:
-        """The newest frame, or None before the first."""
-        return self._slot.latest()
-
     def next_frame(self, timeout_s: float) -> Frame | None:
         """Paced: wait for a newer frame. Unpaced: load the next image now."""
         if self.paced:
@@ -85,16 +58,6 @@ class FolderSource:
             return None
         self._slot.put(image, time.monotonic())
         return self._slot.latest()
-
-    @property
-    def dropped(self) -> int:
-        """Frames replaced before they were taken (always 0 unpaced)."""
-        return self._slot.dropped
-
-    @property
-    def frames_captured(self) -> int:
-        """Frames loaded so far."""
-        return self._slot.count
 
     @property
     def ended(self) -> bool:

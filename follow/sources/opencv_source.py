@@ -14,13 +14,11 @@ import logging
 import threading
 import time
 from pathlib import Path
-from types import TracebackType
 
 import cv2
 
 from follow.config import OpenCVSourceConfig
-from follow.sources.base import LatestFrameSlot, SourceOpenError
-from follow.types import Frame
+from follow.sources.base import SourceOpenError, ThreadedSlotSource
 
 __all__ = ["OpenCVSource", "is_file_uri"]
 
@@ -40,15 +38,13 @@ def is_file_uri(uri: int | str) -> bool:
     return isinstance(uri, str) and "://" not in uri and "!" not in uri
 
 
-class OpenCVSource:
+class OpenCVSource(ThreadedSlotSource):
     """A ``FrameSource`` over ``cv2.VideoCapture``; see the module docstring."""
 
     def __init__(self, config: OpenCVSourceConfig) -> None:
         self.config = config
         self.is_file = is_file_uri(config.uri)
-        self._slot = LatestFrameSlot()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        super().__init__()
         self._ended = False
         self.opens = 0
         self.open_failures = 0
@@ -56,18 +52,6 @@ class OpenCVSource:
         self.last_error: str | None = None
 
     # ---- lifecycle -------------------------------------------------------------
-
-    def __enter__(self) -> OpenCVSource:
-        self.start()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
     def start(self) -> None:
         """Start the capture thread; a file that is missing or unreadable raises at once."""
@@ -86,33 +70,7 @@ class OpenCVSource:
         )
         self._thread.start()
 
-    def close(self) -> None:
-        """Stop the thread and release the capture."""
-        self._stop.set()
-        self._slot.close()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-            self._thread = None
-
     # ---- FrameSource -----------------------------------------------------------
-
-    def latest(self) -> Frame | None:
-        """The newest frame, or None before the first."""
-        return self._slot.latest()
-
-    def next_frame(self, timeout_s: float) -> Frame | None:
-        """Wait for a frame newer than the last returned; None on timeout or end."""
-        return self._slot.wait_newer(timeout_s)
-
-    @property
-    def dropped(self) -> int:
-        """Frames replaced before they were taken."""
-        return self._slot.dropped
-
-    @property
-    def frames_captured(self) -> int:
-        """Frames captured so far."""
-        return self._slot.count
 
     @property
     def ended(self) -> bool:

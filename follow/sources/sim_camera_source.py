@@ -16,12 +16,11 @@ import logging
 import threading
 import time
 from collections.abc import Callable
-from types import TracebackType
 from typing import Any, Protocol
 
 from follow.config import SimSourceConfig
 from follow.geometry import Pose
-from follow.sources.base import LatestFrameSlot
+from follow.sources.base import ThreadedSlotSource
 from follow.types import Frame, Telemetry
 
 __all__ = ["PoseProvider", "Renderer", "SimCameraSource", "pose_from_telemetry"]
@@ -56,7 +55,7 @@ def pose_from_telemetry(telemetry: Telemetry) -> Pose:
     )
 
 
-class SimCameraSource:
+class SimCameraSource(ThreadedSlotSource):
     """A ``FrameSource`` over the sim camera; see the module docstring.
 
     ``renderer`` defaults to ``sim.camera.SimCamera(scenario)``; any object with the
@@ -76,26 +75,12 @@ class SimCameraSource:
         self.fps = float(self.config.fps or scenario.camera.fps)
         self._pose_provider = pose_provider
         self._renderer = renderer
-        self._slot = LatestFrameSlot()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        super().__init__()
         self._truth_lock = threading.Lock()
         self._truths: collections.OrderedDict[int, Any] = collections.OrderedDict()
         self.render_errors = 0
         self.waits_for_pose = 0
         self.last_render_s = 0.0
-
-    def __enter__(self) -> SimCameraSource:
-        self.start()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
     def start(self) -> None:
         """Build the renderer (if not given) and start the render thread.
@@ -111,42 +96,12 @@ class SimCameraSource:
         self._thread = threading.Thread(target=self._run, name="sim-camera", daemon=True)
         self._thread.start()
 
-    def close(self) -> None:
-        """Stop the render thread."""
-        self._stop.set()
-        self._slot.close()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-            self._thread = None
-
     # ---- FrameSource -----------------------------------------------------------
-
-    def latest(self) -> Frame | None:
-        """The newest frame, or None before the first."""
-        return self._slot.latest()
-
-    def next_frame(self, timeout_s: float) -> Frame | None:
-        """Wait for a frame newer than the last returned; None on timeout."""
-        return self._slot.wait_newer(timeout_s)
-
-    @property
-    def dropped(self) -> int:
-        """Frames replaced before they were taken."""
-        return self._slot.dropped
-
-    @property
-    def frames_captured(self) -> int:
-        """Frames rendered so far."""
-        return self._slot.count
 
     @property
     def ended(self) -> bool:
         """The sim camera never ends."""
         return False
-
-    def stalled(self, now_s: float) -> bool:
-        """No frame within ``stall_timeout_s`` (no pose, or rendering too slow)."""
-        return self._slot.seconds_since_frame(now_s) > self.config.stall_timeout_s
 
     # ---- ground truth ----------------------------------------------------------
 
