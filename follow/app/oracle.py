@@ -47,7 +47,11 @@ class OracleResult:
 
 
 def box_iou(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> float:
-    """Intersection over union of two ``x, y, w, h`` boxes."""
+    """Intersection over union of two ``x, y, w, h`` boxes.
+
+    The same as ``tracker.agreement.box_iou``, kept here so that oracle-only runs never
+    import the tracker package (and torch with it).
+    """
     ax1, ay1, bx1, by1 = a[0] + a[2], a[1] + a[3], b[0] + b[2], b[1] + b[3]
     iw = max(0.0, min(ax1, bx1) - max(a[0], b[0]))
     ih = max(0.0, min(ay1, by1) - max(a[1], b[1]))
