@@ -26,6 +26,11 @@ class TrackerConfig:
     ``lost`` when its score is strictly below the threshold. The official tracker has no
     such state; set the threshold to ``-inf`` to never report lost.
 
+    ``lost_after_frames``: a result is reported ``lost`` only after this many consecutive
+    frames scored below the threshold, so a single-frame dip (motion blur, a passing
+    occluder) does not drop the target. The frames in between carry their low score, which
+    consumers can ignore (the app's estimator does). 1 reports every low frame as lost.
+
     ``precision``: ``"fp32"`` is the exact path; ``"bf16"`` runs the network in bfloat16
     (fast on CPUs with AMX/AVX512-BF16 and on CUDA); ``"fp16"`` in half precision (CUDA);
     ``"auto"`` picks fp16 on CUDA, bf16 on a CPU that supports it, else fp32.
@@ -42,6 +47,7 @@ class TrackerConfig:
     cls3_raw_logit: bool = True
     min_size_px: float = 10.0
     lost_score_threshold: float = 0.25
+    lost_after_frames: int = 3
     precision: Precision = "fp32"
 
     def __post_init__(self) -> None:
@@ -59,6 +65,8 @@ class TrackerConfig:
                 raise ValueError(f"{name} must be finite and >= 0, got {value}")
         if math.isnan(self.lost_score_threshold):
             raise ValueError("lost_score_threshold must not be NaN")
+        if self.lost_after_frames < 1:
+            raise ValueError(f"lost_after_frames must be >= 1, got {self.lost_after_frames}")
         if self.precision not in _PRECISIONS:
             raise ValueError(f"precision must be one of {_PRECISIONS}, got {self.precision!r}")
 

@@ -57,6 +57,7 @@ class SiamAPNTracker:
         self._window = hanning_window(self.config.score_size)
         self._state: TrackerState | None = None
         self._template: TemplateFeatures | None = None
+        self._low_frames = 0
 
     @property
     def state(self) -> TrackerState | None:
@@ -96,6 +97,7 @@ class SiamAPNTracker:
             size_wh=(w, h),
             channel_mean_bgr=(float(mean[0]), float(mean[1]), float(mean[2])),
         )
+        self._low_frames = 0
         side = round(self._context_side())
         with torch.inference_mode():
             z = self._crop(frame, side, self.config.exemplar_size_px)
@@ -140,6 +142,7 @@ class SiamAPNTracker:
         )
         values = (*decision.centre_xy, *decision.size_wh, decision.score)
         if not all(math.isfinite(v) for v in values):
+            self._low_frames = self.config.lost_after_frames
             return TrackResult(box_xywh=self._box(state), score=float("-inf"), lost=True)
         height, width = frame_bgr.shape[:2]
         lo = self.config.min_size_px
@@ -148,10 +151,12 @@ class SiamAPNTracker:
         w = max(lo, min(decision.size_wh[0], float(width)))
         h = max(lo, min(decision.size_wh[1], float(height)))
         self._state = TrackerState((cx, cy), (w, h), state.channel_mean_bgr)
+        low = decision.score < self.config.lost_score_threshold
+        self._low_frames = self._low_frames + 1 if low else 0
         return TrackResult(
             box_xywh=self._box(self._state),
             score=decision.score,
-            lost=decision.score < self.config.lost_score_threshold,
+            lost=self._low_frames >= self.config.lost_after_frames,
         )
 
     @staticmethod

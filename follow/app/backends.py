@@ -27,7 +27,10 @@ class SiamAPNFrameTracker:
         import tracker
 
         model = tracker.load_siamapn(config.weights, device=config.device)
-        overrides: dict[str, Any] = {"lost_score_threshold": config.lost_score}
+        overrides: dict[str, Any] = {
+            "lost_score_threshold": config.lost_score,
+            "lost_after_frames": config.lost_after_frames,
+        }
         if config.precision != "fp32":
             overrides["precision"] = config.precision
         for name, field in (

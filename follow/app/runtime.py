@@ -215,7 +215,7 @@ class FollowApp:
         self.link = MavsdkFlightLink(cfg.flight)
         await stack.enter_async_context(self.link)
         camera = self.scenario.camera_model() if cfg.camera.from_scenario else cfg.camera.model()
-        self.estimator = TargetEstimator(camera, cfg.estimator)
+        self.estimator = TargetEstimator(camera, cfg.effective_estimator())
         await source_ready
         truth_of = getattr(self.source, "truth_for", None)
         fps = float(getattr(self.source, "fps", 30.0) or 30.0)

@@ -15,7 +15,7 @@ from tracker.eval.metrics import (
 )
 from tracker.eval.runner import SequenceRun
 
-__all__ = ["overall_rows", "write_plots", "write_tables"]
+__all__ = ["overall_rows", "write_calibration", "write_plots", "write_tables"]
 
 _SEQ_FIELDS = [
     "tracker",
@@ -107,6 +107,45 @@ def write_tables(
         + _markdown(seq_rows, _SEQ_FIELDS)
     )
     return rows
+
+
+def write_calibration(out: Path, runs: dict[str, list[SequenceRun]]) -> dict[str, object]:
+    """``scores.csv`` (score and IoU per frame, NaN IoU: target absent) and
+    ``calibration.csv`` (score quantiles on and off target, the best lost threshold) for
+    every tracker; frame 0, the initialisation, is left out."""
+    from tracker.eval.calibration import calibrate_lost_score
+
+    with (out / "scores.csv").open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["tracker", "sequence", "frame", "score", "iou"])
+        for name, seq_runs in runs.items():
+            for r in seq_runs:
+                for i in range(1, len(r.scores)):
+                    writer.writerow([name, r.sequence, i, f"{r.scores[i]:.5f}", f"{r.ious[i]:.4f}"])
+    result: dict[str, object] = {}
+    for name, seq_runs in runs.items():
+        scores = np.concatenate([r.scores[1:] for r in seq_runs])
+        ious = np.concatenate([r.ious[1:] for r in seq_runs])
+        result[name] = calibrate_lost_score(scores, ious)
+    fields = [
+        "on_target_frames",
+        "off_target_frames",
+        "on_p05",
+        "on_p50",
+        "off_p50",
+        "off_p95",
+        "threshold",
+        "balanced_accuracy",
+    ]
+    with (out / "calibration.csv").open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["tracker", *fields])
+        for name, cal in result.items():
+            values = [getattr(cal, f) for f in fields]
+            writer.writerow(
+                [name, *(v if isinstance(v, int) else round(float(v), 4) for v in values)]
+            )
+    return result
 
 
 def write_plots(out: Path, overall: dict[str, SequenceMetrics], title: str) -> list[Path]:

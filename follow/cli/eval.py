@@ -60,7 +60,7 @@ def _factories(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from follow.cli._eval_report import write_plots, write_tables
+    from follow.cli._eval_report import write_calibration, write_plots, write_tables
     from tracker.errors import TrackerError
     from tracker.eval.metrics import summarise
     from tracker.eval.runner import SequenceRun, run_sequence
@@ -95,11 +95,21 @@ def _run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     rows = write_tables(args.out, runs, overall)
     write_plots(args.out, overall, args.dataset.name)
+    calibration = write_calibration(args.out, runs)
     print("\noverall:")
     for r in rows:
         print(
             f"  {r['tracker']:8s} AUC {r['success_auc']}  P@20 {r['precision_20px']}  "
             f"nP {r['norm_precision']}  {r['fps']} fps  ({r['sequences']} sequences)"
+        )
+    if "siamapn" in calibration:
+        cal: Any = calibration["siamapn"]
+        print(
+            f"\nsiamapn score: on target (IoU >= 0.5, {cal.on_target_frames} frames) p05 "
+            f"{cal.on_p05:.3f} p50 {cal.on_p50:.3f}; off target or hidden (IoU <= 0.1, "
+            f"{cal.off_target_frames} frames) p50 {cal.off_p50:.3f} p95 {cal.off_p95:.3f}; "
+            f"best lost threshold {cal.threshold:.3f} (balanced accuracy "
+            f"{cal.balanced_accuracy:.3f})"
         )
     print(f"tables and plots in {args.out}")
     return 0

@@ -67,3 +67,12 @@ class AppConfig(Section):
                 "controller.follow_distance_m: must be below safety.max_target_distance_m"
             )
         return self
+
+    def effective_estimator(self) -> EstimatorConfig:
+        """The estimator settings the run uses: a SiamAPN frame below ``tracker.lost_score``
+        is a low frame (see ``tracker.lost_after_frames``) and never steers, whatever
+        ``estimator.min_score`` says."""
+        lost_score = getattr(self.tracker, "lost_score", None)
+        if lost_score is None or lost_score <= self.estimator.min_score:
+            return self.estimator
+        return self.estimator.model_copy(update={"min_score": float(lost_score)})

@@ -29,7 +29,14 @@ class SiamAPNTrackerConfig(Section):
         "fp16 (CUDA).",
     )
     lost_score: float = Field(
-        default=0.3, ge=0.0, le=1.0, description="A best score below this marks the target lost."
+        default=0.3, ge=0.0, le=1.0, description="A best score below this is a low frame."
+    )
+    lost_after_frames: int = Field(
+        default=3,
+        ge=1,
+        le=60,
+        description="The target is lost after this many consecutive low frames; the low "
+        "frames in between are not used for the estimate.",
     )
     penalty_k: float | None = Field(
         default=None, ge=0.0, le=1.0, description="Scale-change penalty; null: the tracker default."

@@ -99,9 +99,16 @@ class _CameraClock:
 class _Retracker:
     """An image tracker re-run on the frames the live tracker processed."""
 
-    def __init__(self, settings: ReplaySettings, lost_score: float, cursor: FrameCursor) -> None:
+    def __init__(
+        self,
+        settings: ReplaySettings,
+        lost_score: float,
+        cursor: FrameCursor,
+        config_tracker: object = None,
+    ) -> None:
+        frames = getattr(config_tracker, "lost_after_frames", 3)
         self.tracker = build_image_tracker(
-            settings.tracker, settings.weights, settings.device, lost_score
+            settings.tracker, settings.weights, settings.device, lost_score, int(frames)
         )
         self.cursor = cursor
         self.active = False
@@ -169,7 +176,9 @@ def replay_recording(
     cursor = FrameCursor(_frames_of(rec), on_frame=video.write if video else None)
     if video is not None:
         video.enabled = False  # frames before the first tick (take-off) are not drawn
-    tracker = _Retracker(settings, config_lost_score(config), cursor) if retrack else None
+    tracker = (
+        _Retracker(settings, config_lost_score(config), cursor, config.tracker) if retrack else None
+    )
     timeline = OperatorTimeline(
         actions, pipeline,
         on_select=tracker.select if tracker else None,

@@ -48,7 +48,7 @@ class ReplayPipeline:
         self.config = config
         self.supervisor = SafetySupervisor(config.safety)
         self.controller = FollowController(config.controller, config.safety)
-        self.estimator = TargetEstimator(camera, config.estimator)
+        self.estimator = TargetEstimator(camera, config.effective_estimator())
         self.estimate: TargetEstimate | None = None
         self.track: TrackUpdate | None = None
         self.sending = False

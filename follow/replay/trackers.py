@@ -16,7 +16,11 @@ IMAGE_TRACKERS = ("siamapn", "untrained", "mil", "kcf", "csrt")
 
 
 def build_image_tracker(
-    name: str, weights: Path | None = None, device: str = "cpu", lost_score: float = 0.3
+    name: str,
+    weights: Path | None = None,
+    device: str = "cpu",
+    lost_score: float = 0.3,
+    lost_after_frames: int = 3,
 ) -> Any:
     """A fresh tracker by name; ``siamapn`` needs ``weights``.
 
@@ -37,7 +41,11 @@ def build_image_tracker(
             from tracker.untrained import untrained_with_valid_anchors
 
             model = untrained_with_valid_anchors().to(device)
-        config = dataclasses.replace(tracker.TrackerConfig(), lost_score_threshold=lost_score)
+        config = dataclasses.replace(
+            tracker.TrackerConfig(),
+            lost_score_threshold=lost_score,
+            lost_after_frames=lost_after_frames,
+        )
         return tracker.SiamAPNTracker(model, config, device=device)
     if name in ("mil", "kcf", "csrt"):
         from tracker.eval.baselines import ContribTrackerMissingError, OpenCVTracker

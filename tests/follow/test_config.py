@@ -279,3 +279,13 @@ def test_cross_field_errors_name_the_field_and_line(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as info:
         load_config(path)
     assert f"{path}:3: safety.max_height_m: must be above min_height_m" in str(info.value)
+
+
+def test_low_siamapn_frames_never_steer(tmp_path: Path) -> None:
+    path = _write(tmp_path, "tracker:\n  type: siamapn\n  weights: w.pt\n  lost_score: 0.45\n")
+    config = load_config(path, ["estimator.min_score=0.2"])
+    assert config.effective_estimator().min_score == pytest.approx(0.45)
+    stricter = load_config(path, ["estimator.min_score=0.6"])
+    assert stricter.effective_estimator().min_score == pytest.approx(0.6)
+    oracle = load_config(_write(tmp_path, "tracker:\n  type: oracle\n", "o.yaml"))
+    assert oracle.effective_estimator() == oracle.estimator

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -34,7 +35,8 @@ def test_lost_flips_when_score_is_below_threshold(model) -> None:
     score = probe.update(frame).score
     results = {}
     for name, threshold in (("below", score + 1e-3), ("above", score - 1e-3)):
-        tracker = SiamAPNTracker(model, TrackerConfig(lost_score_threshold=threshold))
+        config = TrackerConfig(lost_score_threshold=threshold, lost_after_frames=1)
+        tracker = SiamAPNTracker(model, config)
         tracker.init(frame, (100, 80, 40, 50))
         results[name] = tracker.update(frame)
     assert isinstance(results["below"], TrackResult)
@@ -42,6 +44,40 @@ def test_lost_flips_when_score_is_below_threshold(model) -> None:
     assert results["below"].lost is True
     assert results["above"].lost is False
     assert results["below"].box_xywh == pytest.approx(results["above"].box_xywh)
+
+
+def test_lost_only_after_consecutive_low_frames(model) -> None:
+    frame = textured_frame(240, 320, seed=4)
+    probe = SiamAPNTracker(model)
+    probe.init(frame, (100, 80, 40, 50))
+    high = max(probe.update(frame).score for _ in range(4)) + 1.0
+    tracker = SiamAPNTracker(model, TrackerConfig(lost_score_threshold=high, lost_after_frames=3))
+    tracker.init(frame, (100, 80, 40, 50))
+    assert [tracker.update(frame).lost for _ in range(4)] == [False, False, True, True]
+    tracker.init(frame, (100, 80, 40, 50))  # a new target starts the count again
+    assert tracker.update(frame).lost is False
+
+
+def test_a_good_frame_resets_the_low_count(model, monkeypatch) -> None:
+    import tracker.siamapn_tracker as module
+
+    scores = iter([0.1, 0.1, 0.9, 0.1, 0.1, 0.1])
+    real = module.decide_step
+
+    def scripted(*args, **kwargs):
+        return dataclasses.replace(real(*args, **kwargs), score=next(scores))
+
+    monkeypatch.setattr(module, "decide_step", scripted)
+    frame = textured_frame(240, 320, seed=4)
+    tracker = SiamAPNTracker(model, TrackerConfig(lost_score_threshold=0.5, lost_after_frames=3))
+    tracker.init(frame, (100, 80, 40, 50))
+    lost = [tracker.update(frame).lost for _ in range(6)]
+    assert lost == [False, False, False, False, False, True]
+
+
+def test_lost_after_frames_must_be_positive() -> None:
+    with pytest.raises(ValueError, match="lost_after_frames"):
+        TrackerConfig(lost_after_frames=0)
 
 
 @pytest.mark.parametrize("size", [(24, 31), (480, 640), (1080, 1920), (700, 90)])

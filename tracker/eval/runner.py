@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from tracker.eval.calibration import frame_ious
 from tracker.eval.metrics import SequenceMetrics, evaluate_sequence
 from tracker.train.datasets import VideoSequence
 from tracker.types import Tracker
@@ -18,7 +19,10 @@ __all__ = ["SequenceRun", "run_sequence"]
 
 @dataclass(frozen=True)
 class SequenceRun:
-    """Boxes of one tracker on one sequence, its metrics and its speed."""
+    """Boxes of one tracker on one sequence, its metrics and its speed.
+
+    ``ious`` is per frame (NaN where the target is absent); frame 0 is the initialisation.
+    """
 
     tracker: str
     sequence: str
@@ -27,6 +31,7 @@ class SequenceRun:
     metrics: SequenceMetrics
     update_seconds: float
     updates: int
+    ious: np.ndarray
 
     @property
     def fps(self) -> float:
@@ -70,4 +75,5 @@ def run_sequence(
         elapsed += time.perf_counter() - t0
         boxes[i], scores[i] = result.box_xywh, result.score
     metrics = evaluate_sequence(seq.name, boxes, gt[:n])
-    return SequenceRun(name, seq.name, boxes, scores, metrics, elapsed, n - 1)
+    ious = frame_ious(boxes, gt[:n])
+    return SequenceRun(name, seq.name, boxes, scores, metrics, elapsed, n - 1, ious)

@@ -110,6 +110,20 @@ def test_follow_eval_siamapn_and_mil_side_by_side(shared_data: Path, tmp_path: P
         rows = {r["tracker"]: r for r in csv.DictReader(fh)}
     assert set(rows) == {"siamapn", "mil"}
     assert all(int(r["frames"]) == 3 and float(r["fps"]) > 0 for r in rows.values())
+    with (out / "scores.csv").open() as fh:
+        scores = list(csv.DictReader(fh))
+    # Frames 1 and 2 of each tracker (frame 0 is the initialisation).
+    assert sorted((r["tracker"], int(r["frame"])) for r in scores) == [
+        ("mil", 1),
+        ("mil", 2),
+        ("siamapn", 1),
+        ("siamapn", 2),
+    ]
+    assert all(0.0 <= float(r["iou"]) <= 1.0 for r in scores)
+    with (out / "calibration.csv").open() as fh:
+        cal = {r["tracker"]: r for r in csv.DictReader(fh)}
+    assert set(cal) == {"siamapn", "mil"}
+    assert all(int(r["on_target_frames"]) + int(r["off_target_frames"]) <= 2 for r in cal.values())
 
 
 def test_siamapn_without_weights_is_a_usage_error(tmp_path: Path, shared_data: Path) -> None:
