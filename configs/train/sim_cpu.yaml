@@ -1,5 +1,9 @@
 # SiamAPN from scratch on the synthetic world, sized for a 2-core CPU in the background.
-#   follow sim export-dataset --scenario S --randomise --seed 1 --out runs/sim_export/train/S
+# Two exports per scenario S (10 and 30 sequences of 100 frames; see docs/training.md):
+#   follow sim export-dataset --scenario S --sequences 10 --frames 100 --seed 1 --randomise \
+#       --out runs/sim_export/train/S
+#   follow sim export-dataset --scenario S --sequences 30 --frames 100 --seed 2 --randomise \
+#       --out runs/sim_export/train2/S
 #   follow train --config configs/train/sim_cpu.yaml            (add --resume to continue)
 # Paths are relative to the working directory (run from the repository root).
 out_dir: runs/train/sim_cpu
@@ -14,13 +18,20 @@ threads: 2
 checkpoint_every_steps: 50
 log_every_steps: 5
 export_fp16: true
-# One export per scenario (see docs/training.md for the export commands; seeds 1, held-out 9001).
+# Seeds 1 and 2 train; held-out evaluation uses seed 9001 (never trained on). A source's
+# weight is its share of the pairs: 3.0 for the 30-sequence exports, so every sequence is
+# drawn equally often.
 sources:
   - {type: sim, path: runs/sim_export/train/walking_person, weight: 1.0, frame_range: 50}
   - {type: sim, path: runs/sim_export/train/runner_occlusion, weight: 1.0, frame_range: 50}
   - {type: sim, path: runs/sim_export/train/car_road, weight: 1.0, frame_range: 50}
   - {type: sim, path: runs/sim_export/train/crossing_lookalikes, weight: 1.0, frame_range: 50}
   - {type: sim, path: runs/sim_export/train/fast_lowres, weight: 1.0, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train2/walking_person, weight: 3.0, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train2/runner_occlusion, weight: 3.0, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train2/car_road, weight: 3.0, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train2/crossing_lookalikes, weight: 3.0, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train2/fast_lowres, weight: 3.0, frame_range: 50}
 model:
   weights: null
   pretrained_backbone: null

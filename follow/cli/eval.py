@@ -8,6 +8,7 @@ and overall tables, the predicted boxes and success / precision plots.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,14 @@ def register(subparsers: Any) -> None:
         help="SiamAPN inference precision",
     )
     p.add_argument("--device", default="cpu", help="SiamAPN device (cpu, cuda)")
+    p.add_argument(
+        "--tracker-param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a SiamAPN inference setting (tracker.TrackerConfig field), e.g. "
+        "penalty_k=0.1, window_influence=0.5, lr=0.2 (repeat for several)",
+    )
     p.set_defaults(handler=_run)
 
 
@@ -51,11 +60,38 @@ def _factories(args: argparse.Namespace) -> dict[str, Any]:
             from tracker import SiamAPNTracker, TrackerConfig, load_siamapn
 
             model = load_siamapn(args.weights)
-            cfg = TrackerConfig(precision=args.precision)
+            cfg = dataclasses.replace(
+                TrackerConfig(precision=args.precision), **_tracker_params(args.tracker_param)
+            )
             out[name] = lambda m=model, c=cfg: SiamAPNTracker(m, c, device=args.device)
         else:
             opencv_factory(name)  # fail now, with the fix in the message, if it is missing
             out[name] = lambda k=name: OpenCVTracker(k)
+    return out
+
+
+def _tracker_params(items: list[str]) -> dict[str, Any]:
+    """``NAME=VALUE`` pairs as TrackerConfig overrides; unknown names are a ValueError."""
+    from tracker import TrackerConfig
+
+    numeric = {
+        f.name: f.type
+        for f in dataclasses.fields(TrackerConfig)
+        if f.type in ("float", "int", float, int)
+    }
+    out: dict[str, Any] = {}
+    for item in items:
+        name, sep, raw = item.partition("=")
+        name = name.strip()
+        if not sep or name not in numeric:
+            raise ValueError(
+                f"--tracker-param {item!r}: expected NAME=VALUE with NAME one of "
+                f"{', '.join(sorted(numeric))}"
+            )
+        try:
+            out[name] = int(raw) if numeric[name] in ("int", int) else float(raw)
+        except ValueError:
+            raise ValueError(f"--tracker-param {item!r}: {raw!r} is not a number") from None
     return out
 
 

@@ -8,6 +8,9 @@ Rules (docs/control.md repeats them for users):
   ``null``, ``[a, b]``, ``"text"``) and replaces that key.
 - Relative paths in the file resolve against the file's folder; relative paths given by an
   override resolve against the current directory.
+- An override that changes a section's ``type`` (``tracker.type=oracle``, ``source.type=
+  opencv``) starts that section afresh: the file's keys of the other kind are dropped, so
+  later overrides fill in the new kind.
 - Every problem becomes a ``ConfigError`` naming the origin (file and YAML line, or
   ``--set``), the dotted field and the reason.
 """
@@ -173,6 +176,8 @@ def _set_nested(data: dict[str, Any], keys: tuple[str, ...], value: Any) -> None
             dotted = ".".join(keys[: i + 1])
             raise ConfigError.single(OVERRIDE_ORIGIN, ".".join(keys), f"{dotted} is not a section")
         node = child
+    if keys[-1] == "type" and len(keys) > 1 and node.get("type") not in (None, value):
+        node.clear()  # another kind of this section: the old kind's keys do not apply
     node[keys[-1]] = value
 
 

@@ -23,10 +23,10 @@ class SiamAPNTrackerConfig(Section):
     device: str = Field(
         default="cpu", min_length=1, description="torch device, e.g. 'cpu', 'cuda:0'."
     )
-    precision: Literal["fp32", "fp16", "bf16"] = Field(
+    precision: Literal["fp32", "fp16", "bf16", "auto"] = Field(
         default="fp32",
         description="Inference precision: fp32 (exact), bf16 (CPUs with native bf16, or CUDA), "
-        "fp16 (CUDA).",
+        "fp16 (CUDA), auto (fp16 on CUDA, bf16 on a CPU with native bf16, else fp32).",
     )
     lost_score: float = Field(
         default=0.3, ge=0.0, le=1.0, description="A best score below this is a low frame."

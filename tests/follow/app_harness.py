@@ -33,9 +33,15 @@ def free_udp_port() -> int:
 
 
 def app_config(
-    *overrides: str, setpoint_log: Path | None = None, mqtt_port: int | None = None
+    *overrides: str,
+    setpoint_log: Path | None = None,
+    mqtt_port: int | None = None,
+    tracker: str = "oracle",
 ) -> AppConfig:
     """The default sim config on a private MAVLink port (and broker), plus overrides.
+
+    ``tracker``: ``"oracle"`` (the sim's truth, the default here: these tests judge the
+    app, not the tracker) or ``"config"`` (the tracker of configs/sim.yaml).
 
     The sim vehicle runs as its own process, as a SITL would; with ``setpoint_log`` it
     writes every setpoint it receives there (read with ``vehicle_setpoints``).
@@ -47,6 +53,10 @@ def app_config(
         "flight.land_on_exit=false",
         "recorder.enabled=false",
     ]
+    if tracker == "oracle":
+        base.append("tracker.type=oracle")
+    elif tracker != "config":
+        raise ValueError(f"tracker must be 'oracle' or 'config', got {tracker!r}")
     if setpoint_log is not None:
         base.append(f"sim.vehicle_setpoint_log={setpoint_log}")
     if mqtt_port is not None:

@@ -289,3 +289,12 @@ def test_low_siamapn_frames_never_steer(tmp_path: Path) -> None:
     assert stricter.effective_estimator().min_score == pytest.approx(0.6)
     oracle = load_config(_write(tmp_path, "tracker:\n  type: oracle\n", "o.yaml"))
     assert oracle.effective_estimator() == oracle.estimator
+
+
+def test_override_of_a_section_type_drops_the_other_kinds_keys(tmp_path: Path) -> None:
+    path = _write(tmp_path, "tracker:\n  type: siamapn\n  weights: w.pt\n  precision: bf16\n")
+    config = load_config(path, ["tracker.type=oracle", "tracker.noise_px_std=2.5"])
+    assert config.tracker.type == "oracle"
+    assert config.tracker.noise_px_std == pytest.approx(2.5)
+    same = load_config(path, ["tracker.type=siamapn", "tracker.lost_score=0.4"])
+    assert isinstance(same.tracker, SiamAPNTrackerConfig) and same.tracker.precision == "bf16"

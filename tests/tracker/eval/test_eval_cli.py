@@ -129,3 +129,33 @@ def test_follow_eval_siamapn_and_mil_side_by_side(shared_data: Path, tmp_path: P
 def test_siamapn_without_weights_is_a_usage_error(tmp_path: Path, shared_data: Path) -> None:
     rc = main(["eval", str(shared_data / "sot"), "--tracker", "siamapn", "--out", str(tmp_path)])
     assert rc == 2
+
+
+@pytest.mark.parametrize(
+    "param", ["no_such=1", "penalty_k", "penalty_k=fast", "window_influence=2.0"]
+)
+def test_bad_tracker_param_is_a_usage_error(
+    param: str, tmp_path: Path, shared_data: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tracker import build_siamapn, save_checkpoint
+
+    weights = tmp_path / "random.pt"
+    save_checkpoint(weights, build_siamapn(), {"note": "random init, for the test"})
+    rc = main(
+        [
+            "eval", str(shared_data / "sot"), "--tracker", "siamapn", "--weights", str(weights),
+            "--tracker-param", param, "--out", str(tmp_path / "o"),
+        ]
+    )  # fmt: skip
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert param.split("=")[0] in err or "window_influence" in err
+
+
+def test_tracker_params_reach_the_tracker() -> None:
+    from follow.cli.eval import _tracker_params
+
+    assert _tracker_params(["penalty_k=0.1", "lost_after_frames=5"]) == {
+        "penalty_k": 0.1,
+        "lost_after_frames": 5,
+    }
