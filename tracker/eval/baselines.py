@@ -79,14 +79,21 @@ class OpenCVTracker:
         """Start on ``box_xywh`` (pixels; rounded to integers as OpenCV requires)."""
         x, y, w, h = (float(v) for v in box_xywh)
         self._impl = self._factory()
-        self._impl.init(frame_bgr, (round(x), round(y), max(1, round(w)), max(1, round(h))))
+        try:
+            self._impl.init(frame_bgr, (round(x), round(y), max(1, round(w)), max(1, round(h))))
+        except cv2.error as exc:
+            self._impl = None
+            raise TrackerError(f"{self.kind}: cannot start on box {box_xywh}: {exc}") from exc
         self._box = (x, y, w, h)
 
     def update(self, frame_bgr: np.ndarray) -> TrackResult:
         """Track into ``frame_bgr``; ``lost`` (score 0) when OpenCV reports failure."""
         if self._impl is None:
             raise TrackerError(f"{self.kind}: update() before init()")
-        ok, box = self._impl.update(frame_bgr)
+        try:
+            ok, box = self._impl.update(frame_bgr)
+        except cv2.error:  # OpenCV gives up on some boxes (e.g. pushed off the frame)
+            ok, box = False, self._box
         if ok:
             x, y, w, h = (float(v) for v in box)
             self._box = (x, y, w, h)

@@ -14,7 +14,7 @@ from tracker.eval.metrics import SequenceMetrics, evaluate_sequence
 from tracker.train.datasets import VideoSequence
 from tracker.types import Tracker
 
-__all__ = ["SequenceRun", "run_sequence"]
+__all__ = ["SequenceRun", "run_sequence", "start_index"]
 
 
 @dataclass(frozen=True)
@@ -39,6 +39,27 @@ class SequenceRun:
         return self.updates / self.update_seconds if self.update_seconds > 0 else float("nan")
 
 
+MIN_START_SIDE_PX = 4.0
+MIN_START_AREA_OF_MEDIAN = 0.25
+
+
+def start_index(seq: VideoSequence) -> int:
+    """The first frame to initialise on: a valid box with both sides at least 4 px and at
+    least a quarter of the sequence's median box area (a target emerging from occlusion
+    shows a sliver first, which no tracker can start from)."""
+    valid = seq.valid_indices
+    if len(valid) == 0:
+        raise ValueError(f"{seq.name}: no frame with a valid ground-truth box")
+    boxes = seq.boxes_xywh_px[valid]
+    area = boxes[:, 2] * boxes[:, 3]
+    ok = (
+        (boxes[:, 2] >= MIN_START_SIDE_PX)
+        & (boxes[:, 3] >= MIN_START_SIDE_PX)
+        & (area >= MIN_START_AREA_OF_MEDIAN * float(np.median(area)))
+    )
+    return int(valid[np.flatnonzero(ok)[0]]) if ok.any() else int(valid[0])
+
+
 def run_sequence(
     name: str,
     make_tracker: Callable[[], Tracker],
@@ -47,13 +68,10 @@ def run_sequence(
 ) -> SequenceRun:
     """Initialise on the first frame's ground truth, then ``update`` on every later frame.
 
-    A sequence whose target is absent at the start (sim exports) starts at its first frame
-    with a valid box; ``max_frames`` counts from there.
+    A sequence whose target is absent or only emerging at the start (sim exports) starts
+    at :func:`start_index`; ``max_frames`` counts from there.
     """
-    valid = seq.valid_indices
-    if len(valid) == 0:
-        raise ValueError(f"{seq.name}: no frame with a valid ground-truth box")
-    start = int(valid[0])
+    start = start_index(seq)
     frame_paths = seq.frame_paths[start:]
     gt = seq.boxes_xywh_px[start:]
     n = len(frame_paths) if max_frames is None else min(len(frame_paths), max_frames)

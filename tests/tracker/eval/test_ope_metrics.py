@@ -79,3 +79,17 @@ def test_run_starts_at_the_first_frame_with_a_box(tmp_path) -> None:
     assert run.updates == 2 and run.metrics.frames == 3
     expected = [float(v) for v in rows[1].split(",")]
     assert run.boxes_xywh_px[0].tolist() == expected
+
+
+def test_run_skips_a_sliver_of_an_emerging_target(tmp_path) -> None:
+    from tests.tracker.train.synthetic import write_synthetic_got10k
+    from tracker.eval.runner import start_index
+    from tracker.train.datasets import read_got10k
+
+    root = write_synthetic_got10k(tmp_path / "d", sequences=1, frames=6)
+    gt_file = root / "SYN_000" / "groundtruth.txt"
+    rows = gt_file.read_text().splitlines()
+    # absent, a 1x1 sliver, a 9x2 sliver, then the real boxes.
+    gt_file.write_text("\n".join(["0,0,0,0", "5,5,1,1", "5,5,9,2", *rows[3:]]) + "\n")
+    (seq,) = read_got10k(root)
+    assert start_index(seq) == 3
