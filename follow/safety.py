@@ -149,6 +149,13 @@ class SafetySupervisor:
         self._to(FollowState.TRACKING, now_s, "disengaged by the operator")
         return Decision(True, "disengaged", tuple(actions))
 
+    def hold(self, now_s: float, reason: str) -> Decision:
+        """Stop following and hold the vehicle for ``reason`` (not an operator's wish: the
+        app's own policy, e.g. a lost broker); the operator re-engages."""
+        if self.state not in _ENGAGED:
+            return Decision(True, "not engaged")
+        return Decision(True, reason, tuple(self._hold(now_s, reason)))
+
     def engage(self, now_s: float) -> Decision:
         """Start following, or say why not."""
         if self.state in _ENGAGED:

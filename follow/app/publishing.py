@@ -77,8 +77,10 @@ def preview_jpeg(app: FollowApp, frame: Frame) -> bytes | None:
         frame.image_bgr, app.state, track.box_xywh if track else None,
         track.score if track else None, app.live.command, app.world_time_s(),
     )  # fmt: skip
-    img = cv2.resize(img, (320, int(320 * frame.height_px / frame.width_px)))
-    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 70])
+    mqtt = app.config.mqtt
+    width = min(mqtt.preview_width_px, frame.width_px)
+    img = cv2.resize(img, (width, max(1, round(width * frame.height_px / frame.width_px))))
+    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, mqtt.preview_jpeg_quality])
     return buf.tobytes() if ok else None
 
 

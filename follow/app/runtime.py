@@ -121,6 +121,7 @@ class FollowApp:
         self._event_loop: asyncio.AbstractEventLoop | None = None
         self._last_truth_frame: int | None = None
         self.faults: list[str] = []
+        self._policy_tasks: set[asyncio.Task[tuple[bool, str]]] = set()
 
     # ---- test and operator hooks -----------------------------------------------------
 
@@ -535,6 +536,15 @@ class FollowApp:
         self._drain_transitions()
         return decision.accepted, decision.reason
 
+    async def hold(self, reason: str) -> tuple[bool, str]:
+        """Stop following and hold the vehicle on the app's own policy (recorded)."""
+        now = self.clock()
+        decision = self.supervisor.hold(now, reason)
+        self._record_operator("hold", now, reason=reason)
+        await self._execute(list(decision.actions))
+        self._drain_transitions()
+        return decision.accepted, decision.reason
+
     def _validate_set(self, params: dict[str, Any]) -> str | None:
         from follow.app.commands import validate_set_params
 
@@ -545,7 +555,9 @@ class FollowApp:
         if connected or self.config.mqtt.on_broker_lost != "hold":
             return
         if self.supervisor.state in (FollowState.FOLLOWING, FollowState.LOST):
-            asyncio.get_running_loop().create_task(self.disengage())
+            task = asyncio.get_running_loop().create_task(self.hold("MQTT broker lost"))
+            self._policy_tasks.add(task)
+            task.add_done_callback(self._policy_tasks.discard)
 
     # ---- publishing, status and outputs ----------------------------------------------
 

@@ -81,6 +81,8 @@ class OperatorTimeline:
             result = p.engage(a.t_s)
         elif a.action == "disengage":
             p.disengage(a.t_s)
+        elif a.action == "hold":
+            p.hold(a.t_s, str(a.fields.get("reason", "recorded hold")))
         elif a.action == "watchdog_trip":
             p.watchdog_trip(a.t_s)
         elif a.action == "set":

@@ -154,6 +154,11 @@ class ReplayPipeline:
         decision = self.supervisor.disengage(now_s)
         self._execute(list(decision.actions))
 
+    def hold(self, now_s: float, reason: str) -> None:
+        """``FollowApp.hold`` (the app's own policy, e.g. a lost broker)."""
+        decision = self.supervisor.hold(now_s, reason)
+        self._execute(list(decision.actions))
+
     def watchdog_trip(self, now_s: float) -> None:
         """The dead-man watchdog stopped the vehicle (emergency stop, then HOLD)."""
         self.sending = False

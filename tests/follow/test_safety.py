@@ -328,6 +328,19 @@ def test_disengage_cancel_and_select_rules() -> None:
     assert d.sup.state == FollowState.IDLE and Hold in _kinds(list(decision.actions))
 
 
+def test_policy_hold_stops_and_names_its_reason() -> None:
+    d = Driver()
+    d.follow()
+    decision = d.sup.hold(d.t, "MQTT broker lost")
+    assert decision.accepted and _kinds(list(decision.actions)) == [SendZero, StopOffboard, Hold]
+    assert d.sup.state == FollowState.HOLD
+    assert d.sup.transitions[-1].reason == "MQTT broker lost"
+    again = d.sup.hold(d.t, "MQTT broker lost")
+    assert again.reason == "not engaged" and again.actions == ()
+    d.step(40)
+    assert d.sup.state == FollowState.HOLD  # nothing re-engages by itself
+
+
 def test_pop_transitions_returns_only_new_ones() -> None:
     d = Driver()
     d.follow()
