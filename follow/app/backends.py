@@ -15,9 +15,35 @@ from follow.app.oracle import OracleSettings, OracleTracker, TruthLike
 from follow.config import OracleTrackerConfig, SiamAPNTrackerConfig
 from follow.types import Frame
 
-__all__ = ["SiamAPNFrameTracker", "build_frame_tracker", "weights_identity"]
+__all__ = [
+    "SiamAPNFrameTracker",
+    "build_frame_tracker",
+    "siamapn_tracker_config",
+    "weights_identity",
+]
 
 _log = logging.getLogger(__name__)
+
+
+def siamapn_tracker_config(config: SiamAPNTrackerConfig) -> Any:
+    """The ``tracker.TrackerConfig`` an app config's SiamAPN section describes."""
+    import tracker
+
+    overrides: dict[str, Any] = {
+        "lost_score_threshold": config.lost_score,
+        "lost_after_frames": config.lost_after_frames,
+    }
+    if config.precision != "fp32":
+        overrides["precision"] = config.precision
+    for name, field in (
+        ("penalty_k", "penalty_k"),
+        ("window_influence", "window_influence"),
+        ("size_lr", "lr"),
+    ):
+        value = getattr(config, name)
+        if value is not None:
+            overrides[field] = value
+    return dataclasses.replace(tracker.TrackerConfig(), **overrides)
 
 
 class SiamAPNFrameTracker:
@@ -27,22 +53,9 @@ class SiamAPNFrameTracker:
         import tracker
 
         model = tracker.load_siamapn(config.weights, device=config.device)
-        overrides: dict[str, Any] = {
-            "lost_score_threshold": config.lost_score,
-            "lost_after_frames": config.lost_after_frames,
-        }
-        if config.precision != "fp32":
-            overrides["precision"] = config.precision
-        for name, field in (
-            ("penalty_k", "penalty_k"),
-            ("window_influence", "window_influence"),
-            ("size_lr", "lr"),
-        ):
-            value = getattr(config, name)
-            if value is not None:
-                overrides[field] = value
-        tracker_config = dataclasses.replace(tracker.TrackerConfig(), **overrides)
-        self._tracker = tracker.SiamAPNTracker(model, tracker_config, device=config.device)
+        self._tracker = tracker.SiamAPNTracker(
+            model, siamapn_tracker_config(config), device=config.device
+        )
 
     def init(self, frame: Frame, box_xywh_px: tuple[float, float, float, float]) -> None:
         """Start on the selected box of ``frame``."""

@@ -106,9 +106,22 @@ class _Retracker:
         cursor: FrameCursor,
         config_tracker: object = None,
     ) -> None:
+        from follow.app.backends import siamapn_tracker_config
+        from follow.config import SiamAPNTrackerConfig
+
         frames = getattr(config_tracker, "lost_after_frames", 3)
+        flight_settings = (
+            siamapn_tracker_config(config_tracker)
+            if isinstance(config_tracker, SiamAPNTrackerConfig)
+            else None
+        )
         self.tracker = build_image_tracker(
-            settings.tracker, settings.weights, settings.device, lost_score, int(frames)
+            settings.tracker,
+            settings.weights,
+            settings.device,
+            lost_score,
+            int(frames),
+            flight_settings,
         )
         self.cursor = cursor
         self.active = False

@@ -21,8 +21,12 @@ def build_image_tracker(
     device: str = "cpu",
     lost_score: float = 0.3,
     lost_after_frames: int = 3,
+    tracker_config: Any = None,
 ) -> Any:
     """A fresh tracker by name; ``siamapn`` needs ``weights``.
+
+    ``tracker_config`` (a ``tracker.TrackerConfig``) replaces the SiamAPN settings built
+    from ``lost_score`` and ``lost_after_frames`` (a replay passes the flight config's).
 
     ``untrained`` is SiamAPN with ``tracker.untrained`` weights: it exercises the whole
     path (a demo, a test), it tracks nothing in particular.
@@ -41,7 +45,7 @@ def build_image_tracker(
             from tracker.untrained import untrained_with_valid_anchors
 
             model = untrained_with_valid_anchors().to(device)
-        config = dataclasses.replace(
+        config = tracker_config or dataclasses.replace(
             tracker.TrackerConfig(),
             lost_score_threshold=lost_score,
             lost_after_frames=lost_after_frames,
