@@ -94,7 +94,7 @@ class FollowApp:
         self.config = config
         self.options = options or AppOptions()
         self.clock = clock
-        self.supervisor = SafetySupervisor(config.safety)
+        self.supervisor = SafetySupervisor(config.effective_safety())
         self.controller = FollowController(config.controller, config.safety)
         self.metrics = RunMetrics(follow_distance_m=config.controller.follow_distance_m)
         self.live = _Live()

@@ -76,3 +76,11 @@ class AppConfig(Section):
         if lost_score is None or lost_score <= self.estimator.min_score:
             return self.estimator
         return self.estimator.model_copy(update={"min_score": float(lost_score)})
+
+    def effective_safety(self) -> SafetyConfig:
+        """The safety settings the run uses: a low SiamAPN frame (below ``tracker.lost_score``)
+        never counts as a confident frame for engaging or regaining the target."""
+        lost_score = getattr(self.tracker, "lost_score", None)
+        if lost_score is None or lost_score <= self.safety.confirm_min_score:
+            return self.safety
+        return self.safety.model_copy(update={"confirm_min_score": float(lost_score)})

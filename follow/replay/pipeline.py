@@ -46,7 +46,7 @@ class ReplayPipeline:
 
     def __init__(self, config: AppConfig, camera: CameraModel) -> None:
         self.config = config
-        self.supervisor = SafetySupervisor(config.safety)
+        self.supervisor = SafetySupervisor(config.effective_safety())
         self.controller = FollowController(config.controller, config.safety)
         self.estimator = TargetEstimator(camera, config.effective_estimator())
         self.estimate: TargetEstimate | None = None
