@@ -1,13 +1,14 @@
 """Frame-to-setpoint latency and setpoint jitter of the app over a minute of the sim.
 
 Flies the default sim config (sim vehicle as its own process, the real MAVSDK core,
-the oracle tracker) and prints one JSON line per run: the app's frame-to-setpoint
+SiamAPN with the shipped checkpoint; ``--tracker oracle`` for the sim's true box, which
+measures the control path without inference) and prints one JSON line per run: the app's frame-to-setpoint
 latency (capture of the frame whose estimate produced the setpoint, to the send), the
 setpoint intervals as the vehicle received them (median, p95, p99, max, jitter as the
 standard deviation), and the largest gap. ``--recording both`` (the default) runs with
 the recorder off and on, side by side, and adds their ratio.
 
-    python bench/control_latency.py [--duration 60] [--recording off|on|both]
+    python bench/control_latency.py [--duration 60] [--recording off|on|both] [--tracker oracle]
 """
 
 from __future__ import annotations
@@ -37,7 +38,9 @@ def _free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
-def run_once(duration_s: float, recording: bool, workdir: Path) -> dict[str, object]:
+def run_once(
+    duration_s: float, recording: bool, workdir: Path, tracker: str = "config"
+) -> dict[str, object]:
     """One flight; the figures of its FOLLOWING time."""
     port = _free_udp_port()
     log = workdir / f"setpoints-{'rec' if recording else 'norec'}.csv"
@@ -49,6 +52,7 @@ def run_once(duration_s: float, recording: bool, workdir: Path) -> dict[str, obj
             "flight.land_on_exit=false",
             f"sim.vehicle_setpoint_log={log}",
             f"recorder.enabled={'true' if recording else 'false'}",
+            *(["tracker.type=oracle"] if tracker == "oracle" else []),
         ],
     )
     options = AppOptions(
@@ -98,12 +102,18 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="seconds per run")
     parser.add_argument("--recording", choices=("off", "on", "both"), default="both")
+    parser.add_argument(
+        "--tracker",
+        choices=("config", "oracle"),
+        default="config",
+        help="the default config's tracker (SiamAPN) or the sim's true box (control path only)",
+    )
     args = parser.parse_args()
     modes = {"off": [False], "on": [True], "both": [False, True]}[args.recording]
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for recording in modes:
-            result = run_once(args.duration, recording, Path(tmp))
+            result = run_once(args.duration, recording, Path(tmp), args.tracker)
             results.append(result)
             print(json.dumps({"bench": "control_latency", **result}), flush=True)
     if len(results) == 2:
