@@ -2,11 +2,12 @@
 
 Flies the default sim config (sim vehicle as its own process, the real MAVSDK core,
 SiamAPN with the shipped checkpoint; ``--tracker oracle`` for the sim's true box, which
-measures the control path without inference) and prints one JSON line per run: the app's frame-to-setpoint
-latency (capture of the frame whose estimate produced the setpoint, to the send), the
-setpoint intervals as the vehicle received them (median, p95, p99, max, jitter as the
-standard deviation), and the largest gap. ``--recording both`` (the default) runs with
-the recorder off and on, side by side, and adds their ratio.
+measures the control path without inference) and prints one JSON line per run: the
+app's frame-to-setpoint latency (capture of the frame whose estimate produced the
+setpoint, to the send), the setpoint intervals as the vehicle received them (median,
+p95, p99, max, jitter as the standard deviation), and the largest gap.
+``--recording both`` (the default) runs with the recorder off and on, side by side, and
+adds their ratio.
 
     python bench/control_latency.py [--duration 60] [--recording off|on|both] [--tracker oracle]
 """

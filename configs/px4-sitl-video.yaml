@@ -15,10 +15,14 @@ source:
   stall_timeout_s: 1.0
 
 tracker:
+  # The shipped checkpoint is trained on the synthetic world only: on real footage it
+  # trails OpenCV's CSRT (docs/model-card.md). Give weights trained on real data here.
   type: siamapn
-  weights: ../weights/siamapn.pt
+  weights: ../weights/siamapn-sim.pt
   device: cpu
-  lost_score: 0.3
+  precision: auto
+  lost_score: 0.8
+  lost_after_frames: 3
 
 camera:                        # match the Gazebo camera model's sensor
   width_px: 1280

@@ -10,10 +10,12 @@ vehicle_id: px4sitl
 source:
   type: sim
 
-tracker:
-  type: oracle
-  noise_px_std: 1.5
-  latency_s: 0.05
+tracker:                       # SiamAPN on the sim camera's frames, as in configs/sim.yaml
+  type: siamapn                #   (--set tracker.type=oracle: the sim's true box instead)
+  weights: ../weights/siamapn-sim.pt
+  precision: auto
+  lost_score: 0.8
+  lost_after_frames: 3
 
 camera:
   from_scenario: true

@@ -16,10 +16,14 @@ source:
   stall_timeout_s: 0.5
 
 tracker:
+  # The shipped checkpoint is trained on the synthetic world only: on real footage it
+  # trails OpenCV's CSRT (docs/model-card.md). Give weights trained on real data here.
   type: siamapn
-  weights: ../weights/siamapn.pt
+  weights: ../weights/siamapn-sim.pt
   device: cpu
-  lost_score: 0.35
+  precision: auto
+  lost_score: 0.8
+  lost_after_frames: 3
 
 camera:
   width_px: 640

@@ -1,6 +1,7 @@
-# The embedded default of `follow run`: the sim vehicle and the sim camera in-process,
-# the real MAVSDK core talking MAVLink to the sim vehicle over loopback UDP, and the
-# ground-truth oracle tracker (until trained SiamAPN weights exist).
+# The embedded default of `follow run`: the sim vehicle (its own process, like a SITL) and
+# the sim camera, the real MAVSDK core talking MAVLink to the sim vehicle over loopback
+# UDP, and the shipped SiamAPN checkpoint tracking on the rendered frames.
+# `--set tracker.type=oracle` flies the same with the sim's true box instead.
 # Relative paths resolve against this file's folder.
 version: 1
 vehicle_id: sim1
@@ -9,10 +10,11 @@ source:
   type: sim                    # render the scenario from the vehicle's telemetry pose
 
 tracker:
-  type: oracle                 # the sim's true box, with noise, latency and dropouts
-  noise_px_std: 1.0
-  latency_s: 0.03
-  dropout_prob: 0.0
+  type: siamapn                # the shipped checkpoint (docs/model-card.md)
+  weights: ../weights/siamapn-sim.pt
+  precision: auto              # bf16 on CPUs with native bf16 (AMX), fp16 on CUDA, else fp32
+  lost_score: 0.8              # calibrated on a validation export (docs/model-card.md)
+  lost_after_frames: 3         # lost after 3 low frames in a row; low frames never steer
 
 camera:
   from_scenario: true          # intrinsics and mount from the scenario's camera

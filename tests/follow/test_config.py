@@ -50,7 +50,7 @@ def test_shipped_configs_load(path: Path) -> None:
 def test_default_is_the_sim_config() -> None:
     config = load_config()
     assert config.source.type == "sim"
-    assert config.tracker.type == "oracle"
+    assert config.tracker.type == "siamapn"
     assert config.flight.url == "udpin://127.0.0.1:14540"
     assert config.flight.allow_arm and config.flight.allow_takeoff
     assert config.sim.run_vehicle
@@ -182,7 +182,15 @@ def test_missing_file() -> None:
 
 def test_cross_section_rules() -> None:
     with pytest.raises(ConfigError, match="oracle tracker needs the sim source"):
-        load_config(None, ["source.type=folder", "source.path=x", "camera.from_scenario=false"])
+        load_config(
+            None,
+            [
+                "tracker.type=oracle",
+                "source.type=folder",
+                "source.path=x",
+                "camera.from_scenario=false",
+            ],
+        )
     with pytest.raises(ConfigError, match="follow_height_m"):
         load_config(None, ["controller.follow_height_m=100"])
     with pytest.raises(ConfigError, match="lost_abort_s"):
@@ -287,6 +295,9 @@ def test_low_siamapn_frames_never_steer(tmp_path: Path) -> None:
     assert config.effective_estimator().min_score == pytest.approx(0.45)
     stricter = load_config(path, ["estimator.min_score=0.6"])
     assert stricter.effective_estimator().min_score == pytest.approx(0.6)
+    assert config.effective_safety().confirm_min_score == pytest.approx(0.5)  # already above
+    strict_tracker = load_config(path, ["tracker.lost_score=0.8"])
+    assert strict_tracker.effective_safety().confirm_min_score == pytest.approx(0.8)
     oracle = load_config(_write(tmp_path, "tracker:\n  type: oracle\n", "o.yaml"))
     assert oracle.effective_estimator() == oracle.estimator
 
