@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import bisect
 import dataclasses
-import math
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -100,28 +99,19 @@ class _Retracker:
     """An image tracker re-run on the frames the live tracker processed."""
 
     def __init__(
-        self,
-        settings: ReplaySettings,
-        lost_score: float,
-        cursor: FrameCursor,
-        config_tracker: object = None,
+        self, settings: ReplaySettings, cursor: FrameCursor, flight_tracker: object
     ) -> None:
         from follow.app.backends import siamapn_tracker_config
         from follow.config import SiamAPNTrackerConfig
 
-        frames = getattr(config_tracker, "lost_after_frames", 3)
+        # A SiamAPN flight re-runs with its own inference and lost settings.
         flight_settings = (
-            siamapn_tracker_config(config_tracker)
-            if isinstance(config_tracker, SiamAPNTrackerConfig)
+            siamapn_tracker_config(flight_tracker)
+            if isinstance(flight_tracker, SiamAPNTrackerConfig)
             else None
         )
         self.tracker = build_image_tracker(
-            settings.tracker,
-            settings.weights,
-            settings.device,
-            lost_score,
-            int(frames),
-            flight_settings,
+            settings.tracker, settings.weights, settings.device, tracker_config=flight_settings
         )
         self.cursor = cursor
         self.active = False
@@ -189,9 +179,7 @@ def replay_recording(
     cursor = FrameCursor(_frames_of(rec), on_frame=video.write if video else None)
     if video is not None:
         video.enabled = False  # frames before the first tick (take-off) are not drawn
-    tracker = (
-        _Retracker(settings, config_lost_score(config), cursor, config.tracker) if retrack else None
-    )
+    tracker = _Retracker(settings, cursor, config.tracker) if retrack else None
     timeline = OperatorTimeline(
         actions, pipeline,
         on_select=tracker.select if tracker else None,
@@ -287,12 +275,6 @@ def replay_recording(
         "outputs": outputs,
     }
     return summary
-
-
-def config_lost_score(config: AppConfig) -> float:
-    """The SiamAPN lost threshold of the config (the default for other backends)."""
-    value = getattr(config.tracker, "lost_score", 0.3)
-    return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else 0.3
 
 
 def _outputs(out_dir: Path, rows: list[ReplayRow], config: AppConfig, video: bool) -> list[str]:

@@ -20,13 +20,12 @@ def build_image_tracker(
     weights: Path | None = None,
     device: str = "cpu",
     lost_score: float = 0.3,
-    lost_after_frames: int = 3,
     tracker_config: Any = None,
 ) -> Any:
     """A fresh tracker by name; ``siamapn`` needs ``weights``.
 
     ``tracker_config`` (a ``tracker.TrackerConfig``) replaces the SiamAPN settings built
-    from ``lost_score`` and ``lost_after_frames`` (a replay passes the flight config's).
+    from ``lost_score`` (a replay of a SiamAPN flight passes the flight config's).
 
     ``untrained`` is SiamAPN with ``tracker.untrained`` weights: it exercises the whole
     path (a demo, a test), it tracks nothing in particular.
@@ -46,9 +45,7 @@ def build_image_tracker(
 
             model = untrained_with_valid_anchors().to(device)
         config = tracker_config or dataclasses.replace(
-            tracker.TrackerConfig(),
-            lost_score_threshold=lost_score,
-            lost_after_frames=lost_after_frames,
+            tracker.TrackerConfig(), lost_score_threshold=lost_score
         )
         return tracker.SiamAPNTracker(model, config, device=device)
     if name in ("mil", "kcf", "csrt"):

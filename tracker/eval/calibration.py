@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tracker.eval.metrics import iou_xywh
+from tracker.eval.metrics import _valid_gt, iou_xywh
 
 __all__ = ["ScoreCalibration", "calibrate_lost_score", "frame_ious"]
 
@@ -37,8 +37,7 @@ class ScoreCalibration:
 def frame_ious(pred_xywh: np.ndarray, gt_xywh: np.ndarray) -> np.ndarray:
     """IoU per frame; NaN where the ground truth has no valid box (target absent)."""
     pred, gt = np.asarray(pred_xywh, float), np.asarray(gt_xywh, float)
-    with np.errstate(invalid="ignore"):
-        valid = np.isfinite(gt).all(axis=1) & (gt[:, 2] > 0) & (gt[:, 3] > 0)
+    valid = _valid_gt(gt)
     out = np.full(len(gt), np.nan)
     if valid.any():
         p = np.where(np.isfinite(pred[valid]), pred[valid], 0.0)
