@@ -8,6 +8,7 @@ Errors raise :class:`TrainConfigError` naming the source file and the dotted fie
 from __future__ import annotations
 
 import dataclasses
+import os
 import types
 import typing
 from dataclasses import dataclass, field
@@ -26,6 +27,7 @@ __all__ = [
     "OptimConfig",
     "SourceConfig",
     "TrainConfig",
+    "ValidationSplit",
     "config_from_mapping",
     "config_to_mapping",
 ]
@@ -35,13 +37,24 @@ LAYERS = ("layer1", "layer2", "layer3", "layer4", "layer5")
 
 @dataclass(frozen=True)
 class SourceConfig:
-    """One training dataset. ``type``: got10k, otb, lasot, coco or sim (a sim export)."""
+    """One training dataset. ``type``: got10k, otb, lasot, coco, sim (a sim export) or
+    crop511 (pysot's pre-cropped 511 x 511 form, e.g. ``../shared/data/train-sot``)."""
 
-    type: Literal["got10k", "otb", "lasot", "coco", "sim"]
+    type: Literal["got10k", "otb", "lasot", "coco", "sim", "crop511"]
     path: str
     image_dir: str | None = None  # coco only: folder of the images
     weight: float = 1.0  # relative share of the pairs drawn from this source
     frame_range: int = 100  # max frame gap between template and search
+    sequences: tuple[str, ...] = ()  # crop511 only: just these sequences (empty: all)
+    exclude: tuple[str, ...] = ()  # crop511 only: never these (the validation split)
+
+
+@dataclass(frozen=True)
+class ValidationSplit:
+    """Sequences kept for model selection and score calibration, never trained on."""
+
+    path: str
+    sequences: tuple[str, ...]
 
 
 @dataclass(frozen=True)
@@ -99,6 +112,7 @@ class TrainConfig:
     loss: LossWeights = field(default_factory=LossWeights)
     labels: AnchorLabelConfig = field(default_factory=AnchorLabelConfig)
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
+    validation: ValidationSplit | None = None
 
     def __post_init__(self) -> None:
         checks = [
@@ -126,9 +140,42 @@ class TrainConfig:
                 )
             )
             checks.append((s.weight > 0, "sources.weight", "must be > 0"))
+        for s in self.sources:
+            checks.append(
+                (
+                    s.type == "crop511" or not (s.sequences or s.exclude),
+                    "sources.sequences",
+                    "sequences and exclude apply to crop511 sources only",
+                )
+            )
+        checks.extend(self._validation_checks())
         for ok, name, why in checks:
             if not ok:
                 raise TrainConfigError(f"{name}: {why}")
+
+    def _validation_checks(self) -> list[tuple[bool, str, str]]:
+        """A validation sequence may not be drawn by any source reading the same folder."""
+        val = self.validation
+        if val is None:
+            return []
+        checks = [(len(val.sequences) >= 1, "validation.sequences", "needs at least one")]
+        here = os.path.normpath(val.path)
+        for i, s in enumerate(self.sources):
+            if os.path.normpath(s.path) != here:
+                continue
+            drawn = [
+                n
+                for n in val.sequences
+                if n not in s.exclude and (not s.sequences or n in s.sequences)
+            ]
+            checks.append(
+                (
+                    not drawn,
+                    f"sources[{i}].exclude",
+                    f"validation sequences {drawn[:3]} would be trained on",
+                )
+            )
+        return checks
 
     def resolve(self, path: str | None, base: Path) -> Path | None:
         """``path`` relative to ``base`` unless absolute."""

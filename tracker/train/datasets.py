@@ -10,7 +10,10 @@ the file):
   ``groundtruth_rect.txt`` (comma, tab or space separated; NaN rows are invalid);
 - LaSOT: ``ROOT/<class>/<class>-<n>/img/*.jpg``, ``groundtruth.txt``, optional
   ``full_occlusion.txt`` / ``out_of_view.txt`` (one comma-separated line of 0/1);
-- COCO-style detection json: every annotation becomes a one-frame sequence.
+- COCO-style detection json: every annotation becomes a one-frame sequence;
+- crop511 (pysot's pre-cropped form): ``ROOT/<seq>/img/*.jpg`` of 511 x 511 crops centred
+  on the target, ``groundtruth.txt`` in crop pixels; read as OTB, size checked, with a
+  name filter so that a validation split can be held out.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from tracker.train.errors import DatasetError
@@ -31,6 +35,7 @@ __all__ = [
     "find_sequence_dirs",
     "read_box_file",
     "read_coco",
+    "read_crop511",
     "read_got10k",
     "read_lasot",
     "read_otb",
@@ -239,4 +244,40 @@ def read_coco(
         out.append(VideoSequence(name, (image_dir / file_name,), box, np.ones(1, dtype=bool)))
     if not out:
         raise DatasetError(f"{annotation_json}: no usable annotations")
+    return out
+
+
+CROP511_SIZE_PX = 511
+
+
+def read_crop511(
+    root: Path, include: tuple[str, ...] = (), exclude: tuple[str, ...] = ()
+) -> list[VideoSequence]:
+    """The crop511 sequences under ``root``: only ``include`` (all when empty), never ``exclude``.
+
+    A name in ``include`` or ``exclude`` that is not a sequence there is an error, so a
+    typo cannot silently train on a validation sequence.
+    """
+    dirs = {d.name: d for d in find_sequence_dirs(root) if _is_otb(d)}
+    if not dirs:
+        raise DatasetError(f"{root}: no crop511 sequences (<seq>/img + groundtruth.txt)")
+    unknown = sorted((set(include) | set(exclude)) - set(dirs))
+    if unknown:
+        raise DatasetError(f"{root}: no sequence named {unknown[0]!r}")
+    names = [n for n in sorted(dirs) if (not include or n in include) and n not in exclude]
+    if not names:
+        raise DatasetError(f"{root}: every crop511 sequence is excluded")
+    out = []
+    for name in names:
+        seq = read_otb_sequence(dirs[name])
+        first = seq.frame_paths[0]
+        image = cv2.imread(str(first), cv2.IMREAD_COLOR)
+        if image is None:
+            raise DatasetError(f"{first}: cannot read image")
+        if image.shape[:2] != (CROP511_SIZE_PX, CROP511_SIZE_PX):
+            raise DatasetError(
+                f"{first}: a crop511 frame is {CROP511_SIZE_PX}x{CROP511_SIZE_PX}, "
+                f"got {image.shape[1]}x{image.shape[0]}"
+            )
+        out.append(seq)
     return out

@@ -34,6 +34,7 @@ class SamplerConfig:
     search_shift_px: float = 64.0
     search_scale: float = 0.18
     negative_prob: float = 0.05
+    flip_prob: float = 0.0  # mirror template and search together (left-right)
     context_patch_px: int = 511
     template_photometric: PhotometricConfig = field(
         default_factory=lambda: PhotometricConfig(blur_prob=0.0)
@@ -63,6 +64,23 @@ class TrainingPair:
 
 def _uniform(rng: np.random.Generator) -> float:
     return float(rng.uniform(-1.0, 1.0))
+
+
+def _mirrored(
+    template: np.ndarray, search: np.ndarray, box_xyxy_px: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Both ``(3, H, W)`` crops mirrored left-right, and the search box with them.
+
+    The pair is mirrored as one, so the template still matches the search target.
+    """
+    width = search.shape[2]
+    x1, y1, x2, y2 = (float(v) for v in box_xyxy_px)
+    box = np.array([width - 1 - x2, y1, width - 1 - x1, y2], dtype=np.float32)
+    return (
+        np.ascontiguousarray(template[:, :, ::-1]),
+        np.ascontiguousarray(search[:, :, ::-1]),
+        box,
+    )
 
 
 class PairSampler(Dataset[dict[str, torch.Tensor]]):
@@ -142,6 +160,8 @@ class PairSampler(Dataset[dict[str, torch.Tensor]]):
             cfg.search_scale,
             cfg.search_photometric,
         )
+        if cfg.flip_prob > 0 and rng.random() < cfg.flip_prob:
+            template, search, box = _mirrored(template, search, box)
         return TrainingPair(template, search, box, negative)
 
     def _crop(

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from tracker.train.config import SourceConfig, TrainConfig
-from tracker.train.datasets import VideoSequence, read_coco, read_got10k, read_lasot, read_otb
+from tracker.train.datasets import VideoSequence, read_coco, read_crop511, read_got10k, read_lasot, read_otb
 from tracker.train.errors import DatasetError
 from tracker.train.sampler import PairSource
 
@@ -20,6 +20,8 @@ def read_source(source: SourceConfig, base: Path) -> list[VideoSequence]:
         raise DatasetError(f"{path}: training source {source.type!r} not found")
     if source.type in ("got10k", "sim"):
         return read_got10k(path)
+    if source.type == "crop511":
+        return read_crop511(path, source.sequences, source.exclude)
     if source.type == "otb":
         return read_otb(path)
     if source.type == "lasot":
