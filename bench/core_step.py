@@ -7,6 +7,7 @@ Run: ``python bench/core_step.py [--frames N]``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import statistics
@@ -63,6 +64,7 @@ def main() -> None:
         t1 = time.perf_counter()
         command = controller.step(estimate, 1.0 / 30.0)
         t2 = time.perf_counter()
+        telemetry = dataclasses.replace(telemetry, t_s=t, t_position_s=t, t_attitude_s=t)
         safety.on_telemetry(telemetry, t)
         safety.on_frame(t)
         safety.on_track(_Result(box), t)

@@ -13,8 +13,11 @@ returns what the app must do (``follow.actions``). States (docs/control.md):
 - HOLD: we stopped commanding (offboard left, autopilot Hold) or the pilot took over;
   only an operator's ``engage`` leaves it (``select``/``cancel`` change the target).
 
-Never fight the pilot: if the vehicle leaves OFFBOARD while we stream setpoints and we did
-not ask, we stop streaming and command no mode.
+Never fight the pilot (``follow.mode_authority``): once the vehicle is in a mode the app
+did not set, we stop streaming and command no mode again until the operator engages anew.
+Telemetry is judged by the time of its position and attitude (``Telemetry.data_time_s``),
+not by when the snapshot was handed over: a frozen position stream while heartbeats go on
+is stale telemetry, and HOLD follows.
 """
 
 from __future__ import annotations
@@ -37,22 +40,13 @@ from follow.actions import (
 from follow.config.safety import SafetyConfig
 from follow.envelope import clip_to_envelope, telemetry_is_finite
 from follow.estimator import TrackResultLike
+from follow.mode_authority import ModeAuthority, ModeCommand
 from follow.types import FlightMode, FollowState, TargetEstimate, Telemetry, VelocityCommand
 
-__all__ = ["PILOT_MODES", "SafetySupervisor"]
+__all__ = ["SafetySupervisor"]
 
 log = logging.getLogger(__name__)
 
-PILOT_MODES = frozenset(
-    {
-        FlightMode.MANUAL,
-        FlightMode.ALTCTL,
-        FlightMode.POSCTL,
-        FlightMode.ACRO,
-        FlightMode.STABILIZED,
-        FlightMode.RATTITUDE,
-    }
-)
 _ENGAGED = (FollowState.FOLLOWING, FollowState.LOST)
 
 
@@ -79,6 +73,7 @@ class SafetySupervisor:
         self._hold_on_reconnect = False
         self._last_output = VelocityCommand.zero()
         self._last_filter_s = math.nan
+        self._modes = ModeAuthority()
 
     # -- queries ------------------------------------------------------------------------
 
@@ -97,6 +92,11 @@ class SafetySupervisor:
     def commanding(self) -> bool:
         """True while setpoints must stream (FOLLOWING or LOST): what the dead-man guards."""
         return self._offboard_active
+
+    @property
+    def may_command_mode(self) -> bool:
+        """Whether the vehicle is in a mode the app set (it may command modes)."""
+        return self._modes.may_command
 
     @property
     def watchdog_deadline_s(self) -> float:
@@ -166,6 +166,8 @@ class SafetySupervisor:
         self._offboard_active = True
         self._offboard_seen = False
         self._offboard_start_s = now_s
+        assert self._telemetry is not None  # engage_blocker checked it
+        self._modes.grant(ModeCommand.OFFBOARD, self._telemetry.flight_mode)
         self._abort_pending = False
         self._lost_s = math.nan
         self._last_output = VelocityCommand.zero()
@@ -231,21 +233,29 @@ class SafetySupervisor:
         return []
 
     def on_telemetry(self, telemetry: Telemetry, now_s: float) -> list[Action]:
-        """A telemetry snapshot: pilot takeover, link state and envelope breaches."""
-        self._telemetry, self._telemetry_s = telemetry, now_s
+        """A telemetry snapshot: pilot takeover, link state and envelope breaches.
+
+        The snapshot counts as current from its ``data_time_s`` (never later than
+        ``now_s``), not from ``now_s``: ``tick`` then tells stale telemetry.
+        """
+        self._telemetry = telemetry
+        data_s = telemetry.data_time_s
+        self._telemetry_s = min(data_s, now_s) if math.isfinite(data_s) else -math.inf
+        yielded = self._modes.observe(telemetry.flight_mode)
         if not telemetry.connected:
             return self._link_lost(now_s)
+        mode = telemetry.flight_mode
         if self._hold_on_reconnect:
             self._hold_on_reconnect = False
-            if telemetry.flight_mode in PILOT_MODES:
-                self._record(now_s, f"flight link back, pilot in {telemetry.flight_mode.value}")
-                return []
-            self._record(now_s, "flight link back: hold")
-            return [StopOffboard("flight link back"), Hold("flight link back")]
+            if mode == FlightMode.OFFBOARD and self._modes.commanded(ModeCommand.HOLD, mode):
+                self._record(now_s, "flight link back: hold")
+                return [StopOffboard("flight link back"), Hold("flight link back")]
+            self._record(now_s, f"flight link back, vehicle in {mode.value}: no mode commanded")
+            return []
         if self._offboard_active:
-            if telemetry.flight_mode == FlightMode.OFFBOARD:
+            if mode == FlightMode.OFFBOARD:
                 self._offboard_seen = True
-            elif self._offboard_seen:
+            if yielded or (self._offboard_seen and mode != FlightMode.OFFBOARD):
                 return self._pilot_took_over(telemetry, now_s)
         if self.state in _ENGAGED:
             breach = self._envelope_breach(telemetry, strict=False)
@@ -259,12 +269,24 @@ class SafetySupervisor:
             return []
         return self._hold(now_s, "control loop missed its deadline")
 
+    def on_offboard_failed(self, now_s: float, detail: str) -> list[Action]:
+        """Starting offboard failed after engage: hold, with the failure as the reason."""
+        if not self._offboard_active:
+            return []
+        return self._hold(now_s, f"offboard start failed: {detail}")
+
     def tick(self, now_s: float) -> list[Action]:
         """Time-driven checks: stalls, timeouts, the lost-target clock and lost_action."""
         c = self.config
         if self.state in _ENGAGED:
             if not now_s - self._telemetry_s <= c.telemetry_timeout_s:
-                return self._link_lost(now_s)
+                tel = self._telemetry
+                if tel is None or not tel.connected:
+                    return self._link_lost(now_s)
+                age = now_s - self._telemetry_s
+                return self._hold(
+                    now_s, f"telemetry stale ({age:.1f} s old > {c.telemetry_timeout_s:g} s)"
+                )
             late = now_s - self._offboard_start_s > c.offboard_confirm_s
             if self._offboard_active and not self._offboard_seen and late:
                 return self._hold(now_s, "vehicle did not enter OFFBOARD")
@@ -286,6 +308,11 @@ class SafetySupervisor:
         ):
             self._abort_pending = False
             reason = f"target lost for {c.lost_abort_s:g} s"
+            command = ModeCommand.LAND if c.lost_action == "land" else ModeCommand.RTL
+            if not self._modes.commanded(command, self._current_mode()):
+                mode = self._current_mode().value
+                self._record(now_s, f"lost_action {c.lost_action} skipped: vehicle in {mode}")
+                return []
             self._record(now_s, f"lost_action {c.lost_action}: {reason}")
             return [Land(reason)] if c.lost_action == "land" else [ReturnToLaunch(reason)]
         return []
@@ -356,12 +383,14 @@ class SafetySupervisor:
         self._to(FollowState.HOLD, now_s, reason)
         return actions
 
+    def _current_mode(self) -> FlightMode:
+        return self._telemetry.flight_mode if self._telemetry is not None else FlightMode.UNKNOWN
+
     def _stop_actions(self, reason: str) -> list[Action]:
         self._offboard_active = False
-        tel = self._telemetry
-        if tel is not None and tel.flight_mode in PILOT_MODES:
-            return [SendZero(reason), StopSetpoints(reason)]  # the pilot's mode: leave it
-        return [SendZero(reason), StopOffboard(reason), Hold(reason)]
+        if self._modes.commanded(ModeCommand.HOLD, self._current_mode()):
+            return [SendZero(reason), StopOffboard(reason), Hold(reason)]
+        return [SendZero(reason), StopSetpoints(reason)]  # someone else's mode: leave it
 
     def _pilot_took_over(self, tel: Telemetry, now_s: float) -> list[Action]:
         self._offboard_active = False

@@ -147,6 +147,19 @@ class Telemetry:
         """Height above home, from the local position."""
         return -self.down_m
 
+    @property
+    def data_time_s(self) -> float:
+        """When the position and attitude that the safety checks judge were last updated.
+
+        The older of ``t_position_s`` and ``t_attitude_s`` where the link stamps them
+        (a missing one counts as never), else ``t_s``. Heartbeat-driven fields (mode,
+        armed, connected) keep ``t_s`` fresh while position may be frozen, so ``t_s``
+        alone cannot tell stale telemetry.
+        """
+        if self.t_position_s > 0.0 or self.t_attitude_s > 0.0:
+            return min(self.t_position_s, self.t_attitude_s)
+        return self.t_s
+
 
 @dataclass(frozen=True)
 class TargetEstimate:

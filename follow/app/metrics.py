@@ -6,12 +6,15 @@ import math
 import resource
 import sys
 from dataclasses import dataclass, field
+from typing import Generic, TypeVar
 
 import numpy as np
 
 from follow.types import FollowState
 
-__all__ = ["RunMetrics", "TrajectorySample", "peak_rss_mb"]
+__all__ = ["DecimatedSeries", "RunMetrics", "TrajectorySample", "peak_rss_mb"]
+
+T = TypeVar("T")
 
 
 def peak_rss_mb() -> float:
@@ -34,32 +37,94 @@ class TrajectorySample:
     estimated_range_m: float | None = None
 
 
+class DecimatedSeries(Generic[T]):
+    """A list that keeps at most ``max_items``: when full it drops every other item and
+    from then on keeps one item in two (then four, ...), so an hour of flight stays
+    bounded and still spans the whole flight evenly."""
+
+    def __init__(self, max_items: int) -> None:
+        if max_items < 2:
+            raise ValueError("max_items must be at least 2")
+        self.max_items = max_items
+        self.items: list[T] = []
+        self.stride = 1
+        self.seen = 0
+
+    def append(self, item: T) -> None:
+        """Offer one item (kept when it falls on the current stride)."""
+        if self.seen % self.stride == 0:
+            self.items.append(item)
+            if len(self.items) >= self.max_items:
+                del self.items[1::2]
+                self.stride *= 2
+        self.seen += 1
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+
 @dataclass
 class RunMetrics:
-    """Accumulates per-tick and per-frame figures; ``summary()`` reduces them."""
+    """Accumulates per-tick and per-frame figures; ``summary()`` reduces them.
+
+    Memory is bounded whatever the flight's length: the distance error, the setpoint
+    gaps and the state durations are running figures; the trajectory samples (for the
+    plot) and the latencies (for percentiles) are decimated series.
+    """
 
     follow_distance_m: float
     central_fraction: float = 0.30
-    samples: list[TrajectorySample] = field(default_factory=list)
-    setpoint_times_s: list[float] = field(default_factory=list)
-    frame_to_setpoint_ms: list[float] = field(default_factory=list)
+    max_samples: int = 20_000
     frames_total: int = 0
     frames_target_visible: int = 0
     frames_in_centre: int = 0
     track_losses: int = 0
-    state_log: list[tuple[float, FollowState]] = field(default_factory=list)
+    setpoints_sent: int = 0
+    first_setpoint_s: float | None = None
+    last_setpoint_s: float | None = None
+    largest_setpoint_gap_s: float | None = None
+    distance_error_sq_sum_m2: float = 0.0
+    distance_error_count: int = 0
+    _state: FollowState | None = None
+    _state_since_s: float = 0.0
+    _durations_s: dict[str, float] = field(
+        default_factory=lambda: {s.value: 0.0 for s in FollowState}
+    )
+
+    def __post_init__(self) -> None:
+        self._samples: DecimatedSeries[TrajectorySample] = DecimatedSeries(self.max_samples)
+        self._latency_ms: DecimatedSeries[float] = DecimatedSeries(self.max_samples)
+
+    @property
+    def samples(self) -> list[TrajectorySample]:
+        """The kept trajectory samples, oldest first (decimated on long flights)."""
+        return self._samples.items
+
+    @property
+    def frame_to_setpoint_ms(self) -> list[float]:
+        """The kept frame-to-setpoint latencies (decimated on long flights)."""
+        return self._latency_ms.items
 
     def on_state(self, t_s: float, state: FollowState) -> None:
         """Record a state transition (for durations and loss counts)."""
-        if self.state_log and state == FollowState.LOST and self.state_log[-1][1] != state:
-            self.track_losses += 1
-        self.state_log.append((t_s, state))
+        if self._state is not None:
+            if state == FollowState.LOST and self._state != state:
+                self.track_losses += 1
+            self._durations_s[self._state.value] += max(0.0, t_s - self._state_since_s)
+        self._state, self._state_since_s = state, t_s
 
     def on_setpoint(self, t_s: float, frame_capture_s: float | None) -> None:
         """A motion setpoint went to the vehicle; ``frame_capture_s`` of the frame it used."""
-        self.setpoint_times_s.append(t_s)
+        if self.last_setpoint_s is not None:
+            gap = t_s - self.last_setpoint_s
+            if self.largest_setpoint_gap_s is None or gap > self.largest_setpoint_gap_s:
+                self.largest_setpoint_gap_s = gap
+        if self.first_setpoint_s is None:
+            self.first_setpoint_s = t_s
+        self.last_setpoint_s = t_s
+        self.setpoints_sent += 1
         if frame_capture_s is not None:
-            self.frame_to_setpoint_ms.append((t_s - frame_capture_s) * 1000.0)
+            self._latency_ms.append((t_s - frame_capture_s) * 1000.0)
 
     def on_frame_truth(
         self,
@@ -85,44 +150,38 @@ class RunMetrics:
 
     def add_sample(self, sample: TrajectorySample) -> None:
         """Record one control-tick sample."""
-        self.samples.append(sample)
+        if sample.state == FollowState.FOLLOWING and sample.distance_m:
+            error = sample.distance_m - self.follow_distance_m
+            self.distance_error_sq_sum_m2 += error * error
+            self.distance_error_count += 1
+        self._samples.append(sample)
 
     def state_durations_s(self, end_s: float) -> dict[str, float]:
         """Seconds spent in each state."""
-        out: dict[str, float] = {s.value: 0.0 for s in FollowState}
-        for (t0, s), (t1, _) in zip(
-            self.state_log, [*self.state_log[1:], (end_s, None)], strict=True
-        ):
-            out[s.value] += max(0.0, t1 - t0)
+        out = dict(self._durations_s)
+        if self._state is not None:
+            out[self._state.value] += max(0.0, end_s - self._state_since_s)
         return out
 
     def summary(self, end_s: float) -> dict[str, object]:
         """The reduced figures (JSON-ready)."""
-        following = [
-            s for s in self.samples if s.state == FollowState.FOLLOWING and s.distance_m is not None
-        ]
-        dist_err = [s.distance_m - self.follow_distance_m for s in following if s.distance_m]
-        gaps = np.diff(self.setpoint_times_s) if len(self.setpoint_times_s) > 1 else np.array([])
-        span = (
-            self.setpoint_times_s[-1] - self.setpoint_times_s[0]
-            if len(self.setpoint_times_s) > 1
-            else 0.0
-        )
-        lat = np.array(self.frame_to_setpoint_ms)
+        n = self.distance_error_count
+        first, last = self.first_setpoint_s, self.last_setpoint_s
+        span = last - first if first is not None and last is not None else 0.0
+        lat = np.array(self._latency_ms.items)
+        gap = self.largest_setpoint_gap_s
         return {
             "state_durations_s": self.state_durations_s(end_s),
             "track_losses": self.track_losses,
-            "distance_error_rms_m": float(np.sqrt(np.mean(np.square(dist_err))))
-            if dist_err
-            else None,
+            "distance_error_rms_m": math.sqrt(self.distance_error_sq_sum_m2 / n) if n else None,
             "frames_following": self.frames_total,
             "frames_target_visible": self.frames_target_visible,
             "target_in_central_30pct_share": self.frames_in_centre / self.frames_total
             if self.frames_total
             else None,
-            "setpoints_sent": len(self.setpoint_times_s),
-            "setpoint_rate_hz": (len(self.setpoint_times_s) - 1) / span if span > 0 else 0.0,
-            "setpoint_largest_gap_ms": float(gaps.max() * 1000.0) if gaps.size else None,
+            "setpoints_sent": self.setpoints_sent,
+            "setpoint_rate_hz": (self.setpoints_sent - 1) / span if span > 0 else 0.0,
+            "setpoint_largest_gap_ms": gap * 1000.0 if gap is not None else None,
             "frame_to_setpoint_latency_ms_p50": float(np.percentile(lat, 50)) if lat.size else None,
             "frame_to_setpoint_latency_ms_p95": float(np.percentile(lat, 95)) if lat.size else None,
             "peak_rss_mb": round(peak_rss_mb(), 1),

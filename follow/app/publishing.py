@@ -43,6 +43,8 @@ def state_dict(app: FollowApp) -> dict[str, Any]:
             "yaw_rate_deg_s": cmd.yaw_rate_deg_s,
         },
         "sending_setpoints": live.sending,
+        "faults": list(app.faults)[-5:],
+        "fault_count": app.fault_count,
         "range_m": live.estimate.range_m if live.estimate else None,
         "telemetry": {
             "connected": tel.connected,

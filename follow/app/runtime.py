@@ -18,6 +18,7 @@ SIGINT, SIGTERM) disengages, then holds or lands as configured.
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 import gc
 import logging
@@ -54,6 +55,8 @@ __all__ = ["AppOptions", "FollowApp"]
 
 _log = logging.getLogger(__name__)
 
+_MAX_FAULTS = 100  # the newest faults kept (fault_count counts them all)
+
 
 @dataclass(frozen=True)
 class AppOptions:
@@ -70,7 +73,8 @@ class AppOptions:
 
 @dataclass
 class _Live:
-    """What the loops share (all touched on the event loop only)."""
+    """What the loops share (all touched on the event loop only; the watchdog thread
+    hands its outcome over with ``call_soon_threadsafe``)."""
 
     telemetry: Telemetry = field(default_factory=Telemetry)
     estimate: TargetEstimate | None = None
@@ -120,8 +124,9 @@ class FollowApp:
         self._block_next_tick_s = 0.0
         self._event_loop: asyncio.AbstractEventLoop | None = None
         self._last_truth_frame: int | None = None
-        self.faults: list[str] = []
-        self._policy_tasks: set[asyncio.Task[tuple[bool, str]]] = set()
+        self.faults: collections.deque[str] = collections.deque(maxlen=_MAX_FAULTS)
+        self.fault_count = 0
+        self._policy_tasks: set[asyncio.Task[Any]] = set()
 
     # ---- test and operator hooks -----------------------------------------------------
 
@@ -187,13 +192,15 @@ class FollowApp:
 
             self.scenario = load_scenario(cfg.sim.scenario)
         if cfg.sim.run_vehicle and cfg.sim.vehicle_in_process:
-            from sim.autopilot import SimVehicle
+            from sim.autopilot import AutopilotConfig, SimVehicle
 
             vehicle = SimVehicle.from_scenario(
                 self.scenario,
                 api_port=cfg.sim.api_port,
                 gcs_port=cfg.sim.gcs_port,
                 setpoint_log_path=cfg.sim.vehicle_setpoint_log,
+                command_log_path=cfg.sim.vehicle_command_log,
+                config=AutopilotConfig(rc_present=cfg.sim.vehicle_rc_present),
             )
             self.vehicle = stack.enter_context(vehicle)
         elif cfg.sim.run_vehicle:
@@ -205,6 +212,8 @@ class FollowApp:
                     cfg.sim.api_port,
                     cfg.sim.gcs_port,
                     cfg.sim.vehicle_setpoint_log,
+                    cfg.sim.vehicle_command_log,
+                    cfg.sim.vehicle_rc_present,
                 )
             )
         self.source = make_source(
@@ -318,6 +327,10 @@ class FollowApp:
             tel = link.telemetry()
             if not tel.connected or not tel.in_air:
                 return
+            if not link.may_command_mode:  # the pilot's, a ground station's or a failsafe's
+                _log.info("vehicle in %s, a mode the app did not set: no mode commanded at "
+                          "shutdown", tel.flight_mode.value)  # fmt: skip
+                return
             if self.config.flight.land_on_exit and self.config.flight.allow_takeoff:
                 _log.info("landing")
                 await link.land()
@@ -353,7 +366,8 @@ class FollowApp:
             except Exception as exc:  # nothing crashes the control loop
                 _log.exception("control tick failed")
                 self._fault("control", repr(exc))
-            self.deadman.beat(self.clock())
+            # No beat here: ``_tick`` beats the dead-man once its safety work is done, so a
+            # tick that fails every cycle lets the watchdog stop the vehicle.
             last_s = now
             next_s += period_s
             delay = next_s - self.clock()
@@ -403,6 +417,11 @@ class FollowApp:
             self.metrics.on_setpoint(sent_s, live.estimate_frame_s if fresh else None)
             if self.recorder is not None:
                 self.recorder.record_setpoint(command, sent_s)
+        # The safety work of this tick is done (checks, filter, setpoint): only now may the
+        # dead-man be fed. What follows (recording, figures) cannot hold the vehicle up.
+        self.deadman.beat(self.clock())
+        for failure in self.worker.pop_failures():
+            self._fault("tracker", failure)
         if self.recorder is not None:
             self.recorder.record_telemetry(tel, t_s=now)
             self._record_tick(now, dt_s, tel, consumed, estimate, frame)
@@ -412,7 +431,9 @@ class FollowApp:
     async def _execute(self, actions: list[act.Action]) -> None:
         """Carry out the supervisor's actions, in order, through the flight link."""
         assert self.link is not None
-        for action in actions:
+        pending = list(actions)
+        while pending:
+            action = pending.pop(0)
             try:
                 if isinstance(action, act.SendZero):
                     if self.link.offboard_active:
@@ -438,7 +459,7 @@ class FollowApp:
                 self._fault(type(action).__name__, str(exc))
                 if isinstance(action, act.StartOffboard):
                     self._stop_sending()
-                    self.supervisor.on_watchdog_trip(self.clock())  # back to HOLD, logged
+                    pending += self.supervisor.on_offboard_failed(self.clock(), str(exc))
 
     def _stop_sending(self) -> None:
         self.live.sending = False
@@ -446,22 +467,36 @@ class FollowApp:
         self.controller.reset()
 
     def _on_watchdog_trip(self, lateness_s: float) -> None:
-        """From the watchdog thread: stop the vehicle without the event loop."""
-        self.live.sending = False
+        """From the watchdog thread: stop the vehicle without the event loop, then hand
+        the outcome to the loop. This thread touches only the flight link (whose
+        emergency stop is thread-safe); every shared field changes on the loop."""
+        outcome, error = "no flight link", None
         if self.link is not None:
-            done = self.link.emergency_stop()
-            _log.error("dead-man's switch: %s (loop %.2f s late)", done, lateness_s)
-        self.faults.append(f"watchdog: control loop {lateness_s:.2f} s late")
+            try:
+                outcome = self.link.emergency_stop()
+            except Exception as exc:  # the state machine must learn of the trip regardless
+                outcome, error = "failed", f"{type(exc).__name__}: {exc}"
+        _log.error("dead-man's switch: %s (loop %.2f s late)", outcome, lateness_s)
         loop = self._event_loop
-        if loop is not None:
-            loop.call_soon_threadsafe(self._after_watchdog_trip)
+        if loop is not None and not loop.is_closed():
+            with contextlib.suppress(RuntimeError):  # the loop closed meanwhile
+                loop.call_soon_threadsafe(self._after_watchdog_trip, lateness_s, outcome, error)
 
-    def _after_watchdog_trip(self) -> None:
+    def _after_watchdog_trip(self, lateness_s: float, outcome: str, error: str | None) -> None:
+        """On the loop: HOLD and a published fault, whatever the emergency stop did."""
         now = self.clock()
+        self.live.sending = False
+        self._fault("watchdog", f"control loop {lateness_s:.2f} s late; emergency stop: {outcome}")
+        if error is not None:
+            self._fault("watchdog", f"emergency stop failed: {error}")
         self._record_operator("watchdog_trip", now)
-        self.supervisor.on_watchdog_trip(now)
+        actions = self.supervisor.on_watchdog_trip(now)
         self.controller.reset()
         self._drain_transitions()
+        if error is not None and actions:  # the stop did not go through: try the loop's way
+            task = asyncio.get_running_loop().create_task(self._execute(actions))
+            self._policy_tasks.add(task)
+            task.add_done_callback(self._policy_tasks.discard)
 
     # ---- operator commands -----------------------------------------------------------
 
@@ -637,8 +672,10 @@ class FollowApp:
             _log.info("state %s -> %s (%s)", tr.from_state.value, tr.to_state.value, tr.reason)
 
     def _fault(self, where: str, detail: str) -> None:
+        """Log, publish (the state's ``faults``) and record a fault; on the loop only."""
         _log.error("%s: %s", where, detail)
         self.faults.append(f"{where}: {detail}")
+        self.fault_count += 1
         if self.recorder is not None:
             self.recorder.record_fault(where, detail)
 

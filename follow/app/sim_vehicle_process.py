@@ -29,6 +29,8 @@ class SimVehicleProcess:
         api_port: int,
         gcs_port: int | None = None,
         setpoint_log: Path | None = None,
+        command_log: Path | None = None,
+        rc_present: bool = False,
     ) -> None:
         self.args = [
             sys.executable, "-m", "follow", "sim-vehicle",
@@ -38,6 +40,10 @@ class SimVehicleProcess:
         ]  # fmt: skip
         if setpoint_log is not None:
             self.args += ["--setpoint-log", str(setpoint_log)]
+        if command_log is not None:
+            self.args += ["--command-log", str(command_log)]
+        if rc_present:
+            self.args.append("--rc")
         self.proc: subprocess.Popen[bytes] | None = None
 
     def __enter__(self) -> SimVehicleProcess:

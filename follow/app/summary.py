@@ -64,7 +64,8 @@ def finish_summary(app: FollowApp) -> dict[str, Any]:
             "frames_pumped": app.pump.frames if app.pump else 0,
             "frames_skipped_by_tracker": stats.frames_skipped if stats else 0,
             "watchdog_trips": app.deadman.trips,
-            "faults": app.faults,
+            "faults": list(app.faults),
+            "fault_count": app.fault_count,
             "transitions": [
                 {
                     "t_s": round(tr.t_s - app._start_s, 3),

@@ -27,6 +27,8 @@ __all__ = ["FrameTracker", "TrackUpdate", "TrackingStats", "TrackingWorker"]
 
 _log = logging.getLogger(__name__)
 
+_MAX_FAILURE_NOTES = 10  # failures described between two reads (all are counted)
+
 
 class _Result(Protocol):
     @property
@@ -100,6 +102,9 @@ class TrackingWorker:
         self._infer_ms: deque[float] = deque(maxlen=120)
         self._done_t: deque[float] = deque(maxlen=120)
         self._updates = 0
+        self._failures = 0  # tracker.update exceptions, all of them
+        self._failures_read = 0
+        self._failure_notes: list[str] = []
         self._thread = threading.Thread(target=self._run, name="tracking", daemon=True)
 
     # -- control, from any thread ---------------------------------------------------
@@ -137,6 +142,21 @@ class TrackingWorker:
             self._active = False
             self._generation += 1
             return self._generation
+
+    @property
+    def failures(self) -> int:
+        """How many ``tracker.update`` calls raised so far."""
+        return self._failures
+
+    def pop_failures(self) -> list[str]:
+        """The tracker failures since the last call: up to 10 described, then a count."""
+        with self._lock:
+            notes, self._failure_notes = self._failure_notes, []
+            new = self._failures - self._failures_read
+            self._failures_read = self._failures
+        if new > len(notes):
+            notes.append(f"{new - len(notes)} more update failures")
+        return notes
 
     @property
     def generation(self) -> int:
@@ -192,8 +212,12 @@ class TrackingWorker:
         t0 = self._clock()
         try:
             result = self._tracker.update(frame)
-        except Exception:
+        except Exception as exc:
             _log.exception("tracker update failed on frame %d", frame.index)
+            with self._lock:
+                self._failures += 1
+                if len(self._failure_notes) < _MAX_FAILURE_NOTES:
+                    self._failure_notes.append(f"update failed on frame {frame.index}: {exc!r}")
             return
         t1 = self._clock()
         if generation != self._generation:

@@ -60,6 +60,19 @@ def register(subparsers: Any) -> None:
         help="append every offboard setpoint received to FILE (CSV: monotonic time, frame, "
         "vx, vy, vz, yaw rate)",
     )
+    p.add_argument(
+        "--rc",
+        action="store_true",
+        help="a pilot's RC link is present: Position, Altitude and Stabilized modes are "
+        "accepted (a pilot can take over in them)",
+    )
+    p.add_argument(
+        "--command-log",
+        metavar="FILE",
+        default=None,
+        help="append every command received to FILE (CSV: monotonic time, link, source "
+        "system, command id, param1-3, result)",
+    )
     p.set_defaults(handler=_run)
 
 
@@ -103,7 +116,7 @@ def _run(args: argparse.Namespace) -> int:
             return _error(f"--{name.replace('_', '-')} {port} is not a valid UDP port")
     try:
         params = _parse_params(args.param)
-        config = AutopilotConfig(speed_factor=args.speed_factor)
+        config = AutopilotConfig(speed_factor=args.speed_factor, rc_present=args.rc)
         home = _parse_home(args.home)
         if home is not None:
             config = dataclasses.replace(
@@ -117,6 +130,7 @@ def _run(args: argparse.Namespace) -> int:
             "dynamics": dynamics,
             "config": config,
             "setpoint_log_path": args.setpoint_log,
+            "command_log_path": args.command_log,
         }
         if args.seed is not None:
             common["seed"] = args.seed

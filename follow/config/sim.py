@@ -30,6 +30,15 @@ class SimConfig(Section):
         default=None,
         description="The sim vehicle appends every setpoint it receives to this CSV file.",
     )
+    vehicle_rc_present: bool = Field(
+        default=False,
+        description="The sim vehicle has a pilot's RC link: manual modes (Position, "
+        "Altitude, Stabilized) are accepted, so a pilot can take over in them.",
+    )
+    vehicle_command_log: Path | None = Field(
+        default=None,
+        description="The sim vehicle appends every command it receives to this CSV file.",
+    )
     api_port: int = Field(
         default=14540,
         ge=1024,

@@ -33,26 +33,16 @@ from follow.flight_link.errors import (
     FlightLinkNotAllowedError,
     FlightLinkOffboardError,
 )
-from follow.flight_link.telemetry_fold import TelemetryFold
-from follow.types import FlightMode, Telemetry, VelocityCommand
+from follow.flight_link.telemetry_fold import TelemetryFold, flight_mode_from_mavsdk
+from follow.mode_authority import ModeAuthority, ModeCommand
+from follow.types import Telemetry, VelocityCommand
 
-__all__ = ["PILOT_MODES", "MavsdkFlightLink", "route_mavsdk_logs"]
+__all__ = ["MavsdkFlightLink", "route_mavsdk_logs"]
 
 _log = logging.getLogger(__name__)
 
 _EXIT_STEP_TIMEOUT_S = 3.0
-
-PILOT_MODES = frozenset(
-    {
-        FlightMode.MANUAL,
-        FlightMode.ALTCTL,
-        FlightMode.POSCTL,
-        FlightMode.ACRO,
-        FlightMode.STABILIZED,
-        FlightMode.RATTITUDE,
-    }
-)
-"""Modes in which a pilot flies: the link never commands a mode over them on exit."""
+_RESUBSCRIBE_S = (0.2, 0.5, 1.0, 2.0)  # back-off between re-subscriptions of an ended stream
 
 
 _logs_routed = False
@@ -98,6 +88,13 @@ class MavsdkFlightLink:
     vehicle reports gyro, accelerometer, magnetometer, local and global position and
     home OK. ``arm`` and ``takeoff`` refuse unless ``config.allow_arm`` /
     ``config.allow_takeoff`` say so.
+
+    Mode commands follow ``follow.mode_authority``: take-off and starting offboard grant
+    the link the mode; ``hold``, ``land``, ``return_to_launch`` and ``stop_offboard``
+    are refused (``FlightLinkNotAllowedError``) once the vehicle is in a mode the link
+    did not set, and ``close`` then stops the setpoints without stopping offboard.
+    A telemetry stream that ends is subscribed again, so position cannot freeze
+    silently while heartbeats keep the link connected.
     """
 
     def __init__(
@@ -120,6 +117,8 @@ class MavsdkFlightLink:
         self._emergency_lock = threading.Lock()
         self._tasks: list[asyncio.Task[None]] = []
         self._offboard_active = False
+        self.modes = ModeAuthority()
+        self.stream_restarts = 0
         self.connect_attempts = 0
         self.mavsdk_instances_created = 0
         self.mavsdk_instances_destroyed = 0
@@ -212,14 +211,18 @@ class MavsdkFlightLink:
     async def close(self) -> None:
         """Stop offboard if we left it on, end the streams, destroy the ``Mavsdk`` instance.
 
-        Offboard left on is stopped (zero setpoint, then Hold), unless the vehicle is in
-        a pilot's mode: then no mode is commanded.
+        Offboard left on gets a zero setpoint, then is stopped (Hold) while the vehicle
+        is in the mode the link set; in any other mode no mode is commanded.
         """
-        if self._offboard_active and self.telemetry().flight_mode not in PILOT_MODES:
+        if self._offboard_active:
             with contextlib.suppress(Exception):
                 await asyncio.wait_for(self.send(VelocityCommand.zero()), _EXIT_STEP_TIMEOUT_S)
-            with contextlib.suppress(Exception):
-                await asyncio.wait_for(self.stop_offboard(), _EXIT_STEP_TIMEOUT_S)
+            if self.modes.may_command:
+                with contextlib.suppress(Exception):
+                    await asyncio.wait_for(self.stop_offboard(), _EXIT_STEP_TIMEOUT_S)
+            else:
+                _log.info("vehicle in %s, a mode the app did not set: no mode commanded",
+                          self.telemetry().flight_mode.value)  # fmt: skip
         self._offboard_active = False
         tasks, self._tasks = self._tasks, []
         for task in tasks:
@@ -284,7 +287,7 @@ class MavsdkFlightLink:
             ("altitude", t.subscribe_altitude, f.on_altitude),
             ("home", t.subscribe_home, f.on_home),
             ("battery", t.subscribe_battery, f.on_battery),
-            ("flight_mode", t.subscribe_flight_mode, f.on_flight_mode),
+            ("flight_mode", t.subscribe_flight_mode, self._on_flight_mode),
             ("in_air", t.subscribe_in_air, f.on_in_air),
             ("armed", t.subscribe_armed, f.on_armed),
             ("health", t.subscribe_health, f.on_health),
@@ -297,18 +300,35 @@ class MavsdkFlightLink:
             )
         self._tasks.append(asyncio.create_task(self._request_rates(), name="telemetry-rates"))
 
+    def _on_flight_mode(self, item: Any, now_s: float) -> None:
+        self._fold.on_flight_mode(item, now_s)
+        mode = flight_mode_from_mavsdk(item)
+        if self.modes.observe(mode):
+            _log.warning("vehicle in %s, a mode the app did not set: the app yields", mode.value)
+
     async def _pump(
         self,
         name: str,
         subscribe: Callable[[], AsyncIterator[Any]],
         handler: Callable[[Any, float], None],
     ) -> None:
-        try:
-            async for item in subscribe():
-                handler(item, self._clock_s())
-                self._updated.set()
-        except MavsdkError as exc:
-            _log.warning("telemetry stream %s ended: %s", name, exc)
+        """Fold one stream's items; a stream that ends or fails is subscribed again
+        (with back-off) until the link closes, which cancels this task."""
+        failures = 0
+        while True:
+            try:
+                async for item in subscribe():
+                    handler(item, self._clock_s())
+                    self._updated.set()
+                    failures = 0
+                why = "ended"
+            except MavsdkError as exc:
+                why = f"failed: {exc}"
+            delay_s = _RESUBSCRIBE_S[min(failures, len(_RESUBSCRIBE_S) - 1)]
+            failures += 1
+            self.stream_restarts += 1
+            _log.warning("telemetry stream %s %s; subscribing again in %.1f s", name, why, delay_s)
+            await asyncio.sleep(delay_s)
 
     async def _request_rates(self) -> None:
         """Ask for position and attitude at ``telemetry_hz`` (best effort: PX4 pushes anyway)."""
@@ -356,18 +376,36 @@ class MavsdkFlightLink:
         if not math.isfinite(alt) or alt <= 0:
             raise FlightLinkCommandError("takeoff", "BAD_ALTITUDE", f"{alt} m")
         await self._action_call("set_takeoff_altitude", lambda a: a.set_takeoff_altitude(alt))
+        self.modes.grant(ModeCommand.TAKEOFF, self.telemetry().flight_mode)
         await self._action_call("takeoff", lambda a: a.takeoff())
 
+    @property
+    def may_command_mode(self) -> bool:
+        """Whether the vehicle is in a mode this link set (see ``follow.mode_authority``)."""
+        return self.modes.may_command
+
+    def _claim_mode(self, command: ModeCommand) -> None:
+        """Record a mode command, or refuse it: the vehicle is in someone else's mode."""
+        mode = self.telemetry().flight_mode
+        if not self.modes.commanded(command, mode):
+            raise FlightLinkNotAllowedError(
+                f"{command.value} not commanded: the vehicle is in {mode.value}, "
+                "a mode the app did not set"
+            )
+
     async def land(self) -> None:
-        """Land where the vehicle is."""
+        """Land where the vehicle is (only from a mode this link set)."""
+        self._claim_mode(ModeCommand.LAND)
         await self._action_call("land", lambda a: a.land())
 
     async def hold(self) -> None:
-        """Hold position (PX4 Hold/Loiter)."""
+        """Hold position (PX4 Hold/Loiter; only from a mode this link set)."""
+        self._claim_mode(ModeCommand.HOLD)
         await self._action_call("hold", lambda a: a.hold())
 
     async def return_to_launch(self) -> None:
-        """Return to launch."""
+        """Return to launch (only from a mode this link set)."""
+        self._claim_mode(ModeCommand.RTL)
         await self._action_call("return_to_launch", lambda a: a.return_to_launch())
 
     # ---- offboard --------------------------------------------------------------
@@ -395,9 +433,11 @@ class MavsdkFlightLink:
             raise FlightLinkOffboardError("send", _result_name(exc), str(exc)) from exc
 
     async def start_offboard(self, initial: VelocityCommand) -> None:
-        """Set ``initial`` first (PX4 needs a setpoint), then start offboard."""
+        """Set ``initial`` first (PX4 needs a setpoint), then start offboard (an operator's
+        engage: it grants the link the mode)."""
         await self.send(initial)
         offboard = self._require(self._offboard)
+        self.modes.grant(ModeCommand.OFFBOARD, self.telemetry().flight_mode)
         try:
             await asyncio.get_running_loop().run_in_executor(None, offboard.start)
         except MavsdkError as exc:
@@ -409,16 +449,28 @@ class MavsdkFlightLink:
 
         Blocking (up to ~2 s per step): sets a zero setpoint, then stops offboard, which
         makes the autopilot hold; if offboard cannot be stopped, commands Hold directly.
-        Returns what was done (``"offboard_stopped"``, ``"hold"``, ``"not_connected"``);
-        raises ``FlightLinkCommandError`` if the vehicle refused everything.
+        In a mode the link did not set, only the zero setpoint goes out.
+        Returns what was done (``"offboard_stopped"``, ``"hold"``, ``"zero_only"``,
+        ``"not_connected"``); raises ``FlightLinkCommandError`` if the vehicle refused
+        everything.
         """
         with self._emergency_lock:
             offboard, action = self._offboard, self._action
             if offboard is None or action is None:
                 return "not_connected"
             self._offboard_active = False
+            zero = VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0)
+            mode = self.telemetry().flight_mode
+            if not self.modes.commanded(ModeCommand.HOLD, mode):
+                try:
+                    offboard.set_velocity_body(zero)
+                except MavsdkError as exc:
+                    raise FlightLinkCommandError(
+                        "emergency_zero", _result_name(exc), str(exc)
+                    ) from exc
+                return "zero_only"
             try:
-                offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0))
+                offboard.set_velocity_body(zero)
                 offboard.stop()
                 return "offboard_stopped"
             except MavsdkError as exc:
@@ -441,8 +493,12 @@ class MavsdkFlightLink:
         await self.send(VelocityCommand.zero())
 
     async def stop_offboard(self) -> None:
-        """Stop offboard: MAVSDK stops streaming and commands Hold."""
+        """Stop offboard: MAVSDK stops streaming and commands Hold (only from a mode this
+        link set; otherwise ``stop_setpoints`` is the way out)."""
         offboard = self._require(self._offboard)
+        if not self.modes.may_command:
+            await self.stop_setpoints()
+        self._claim_mode(ModeCommand.HOLD)
         self._offboard_active = False
         try:
             await asyncio.get_running_loop().run_in_executor(None, offboard.stop)

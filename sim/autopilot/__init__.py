@@ -11,10 +11,12 @@ from sim.autopilot.modes import LandedState, Px4Mode
 from sim.autopilot.params import ParamError, ParamStore
 from sim.autopilot.scheduler import PeriodicScheduler, RateStats
 from sim.autopilot.vehicle import (
+    CommandRecord,
     SetpointRecord,
     SimVehicle,
     SimVehicleError,
     VehicleTruth,
+    read_command_log,
     read_setpoint_log,
 )
 
@@ -22,6 +24,7 @@ __all__ = [
     "DEFAULT_STREAM_RATES_HZ",
     "AutopilotConfig",
     "AutopilotConfigError",
+    "CommandRecord",
     "Commander",
     "LandedState",
     "MavResult",
@@ -35,5 +38,6 @@ __all__ = [
     "SimVehicle",
     "SimVehicleError",
     "VehicleTruth",
+    "read_command_log",
     "read_setpoint_log",
 ]

@@ -148,6 +148,7 @@ class MessageHandler:
             _LOG.warning("command %d with bad parameters %s: %s", command, p, exc)
             result, follow_up = MavResult.DENIED, None
         _LOG.debug("%s command %d %s -> %s", link.name, command, p, result.name)
+        self._vehicle.record_command(link.name, msg.get_srcSystem(), command, p, int(result))
         link.send(
             mavlink.MAVLink_command_ack_message(
                 command, int(result), 0, 0, msg.get_srcSystem(), msg.get_srcComponent()

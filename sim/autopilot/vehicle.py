@@ -40,6 +40,43 @@ class SimVehicleError(RuntimeError):
     """The sim vehicle could not start or was used wrongly."""
 
 
+MODE_COMMANDS = frozenset({20, 21, 22, 176})  # MAV_CMD_NAV_RTL, NAV_LAND, NAV_TAKEOFF, DO_SET_MODE
+
+
+class CommandRecord(NamedTuple):
+    """One received COMMAND_LONG / COMMAND_INT and the vehicle's answer."""
+
+    t_monotonic_s: float
+    link: str
+    source_system: int
+    command: int
+    param1: float
+    param2: float
+    param3: float
+    result: int
+
+    @property
+    def is_mode_command(self) -> bool:
+        """A command that changes the flight mode (set mode, land, RTL, take-off)."""
+        return self.command in MODE_COMMANDS
+
+
+def read_command_log(path: str | Path) -> list[CommandRecord]:
+    """The commands a vehicle wrote with ``command_log_path`` (a torn last line skipped)."""
+    records = []
+    for line in Path(path).read_text(encoding="utf-8").splitlines():
+        parts = line.split(",")
+        if len(parts) != 8:
+            continue
+        t, link, src, cmd, p1, p2, p3, result = parts
+        records.append(
+            CommandRecord(
+                float(t), link, int(src), int(cmd), float(p1), float(p2), float(p3), int(result)
+            )
+        )
+    return records
+
+
 def read_setpoint_log(path: str | Path) -> list[SetpointRecord]:
     """The setpoints a vehicle wrote with ``setpoint_log_path`` (a torn last line skipped)."""
     records = []
@@ -106,8 +143,15 @@ class SimVehicle:
         start_yaw_deg: float = 0.0,
         config: AutopilotConfig | None = None,
         setpoint_log_path: str | Path | None = None,
+        command_log_path: str | Path | None = None,
     ) -> None:
         self.config = config or AutopilotConfig()
+        self._command_file = (
+            open(command_log_path, "a", buffering=1, encoding="utf-8")  # noqa: SIM115
+            if command_log_path is not None
+            else None
+        )
+        self._command_log: list[CommandRecord] = []
         self._setpoint_file = (
             open(setpoint_log_path, "a", buffering=1, encoding="utf-8")  # noqa: SIM115
             if setpoint_log_path is not None
@@ -207,10 +251,13 @@ class SimVehicle:
             thread.join(timeout=2.0)
         self._threads = []
         self._close_links()
-        if self._setpoint_file is not None:
-            with self._setpoint_lock:
+        with self._setpoint_lock:
+            if self._setpoint_file is not None:
                 self._setpoint_file.close()
                 self._setpoint_file = None
+            if self._command_file is not None:
+                self._command_file.close()
+                self._command_file = None
 
     def _close_links(self) -> None:
         for link in self.links.values():
@@ -280,6 +327,23 @@ class SimVehicle:
             time.sleep(poll_s)
 
     # -- internals used by the handler ----------------------------------------------------
+
+    def record_command(
+        self, link: str, source_system: int, command: int, params: list[float], result: int
+    ) -> None:
+        """Log one received command and its result."""
+        p1, p2, p3 = (float(v) for v in params[:3])
+        record = CommandRecord(time.monotonic(), link, source_system, command, p1, p2, p3, result)
+        with self._setpoint_lock:
+            self._command_log.append(record)
+            if self._command_file is not None:
+                self._command_file.write(",".join(str(v) for v in record) + "\n")
+
+    @property
+    def command_log(self) -> list[CommandRecord]:
+        """Every command received so far."""
+        with self._setpoint_lock:
+            return list(self._command_log)
 
     def record_setpoint(self, msg: Any) -> None:
         """Log one received setpoint message."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import itertools
 import json
 import socket
 import time
@@ -15,7 +16,7 @@ from typing import Any
 from follow.app.runtime import AppOptions, FollowApp
 from follow.config import AppConfig, load_config
 from follow.types import FollowState
-from sim.autopilot import SetpointRecord, read_setpoint_log
+from sim.autopilot import CommandRecord, SetpointRecord, read_command_log, read_setpoint_log
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -35,6 +36,7 @@ def free_udp_port() -> int:
 def app_config(
     *overrides: str,
     setpoint_log: Path | None = None,
+    command_log: Path | None = None,
     mqtt_port: int | None = None,
     tracker: str = "oracle",
 ) -> AppConfig:
@@ -59,6 +61,8 @@ def app_config(
         raise ValueError(f"tracker must be 'oracle' or 'config', got {tracker!r}")
     if setpoint_log is not None:
         base.append(f"sim.vehicle_setpoint_log={setpoint_log}")
+    if command_log is not None:
+        base.append(f"sim.vehicle_command_log={command_log}")
     if mqtt_port is not None:
         base += ["mqtt.enabled=true", "mqtt.host=127.0.0.1", f"mqtt.port={mqtt_port}"]
     return load_config(None, [*base, *overrides])
@@ -135,3 +139,35 @@ def vehicle_setpoints(config: AppConfig) -> list[SetpointRecord]:
 def command_payload(request_id: str, **fields: Any) -> bytes:
     """A versioned command body."""
     return json.dumps({"v": 1, "request_id": request_id, **fields}).encode()
+
+
+def vehicle_commands(config: AppConfig) -> list[CommandRecord]:
+    """Every command the sim vehicle received so far (its own log)."""
+    path = config.sim.vehicle_command_log
+    assert path is not None, "app_config(command_log=...) was not given"
+    return read_command_log(path) if Path(path).exists() else []
+
+
+def new_values(records: list[SetpointRecord]) -> list[SetpointRecord]:
+    """The setpoints whose value differs from the one before: what only the app produces.
+
+    MAVSDK resends the last setpoint by itself at about 20 Hz, bit for bit; a stream of
+    new values at the configured rate can only come from the app's control loop.
+    """
+    out: list[SetpointRecord] = []
+    previous: tuple[float, ...] | None = None
+    for r in records:
+        value = (r.vx, r.vy, r.vz, r.yaw_rate_rad_s)
+        if value != previous:
+            out.append(r)
+        previous = value
+    return out
+
+
+def rate_and_largest_gap(times_s: list[float]) -> tuple[float, float]:
+    """(events per second, largest gap in ms) of sorted event times."""
+    if len(times_s) < 2:
+        return 0.0, float("inf")
+    span = times_s[-1] - times_s[0]
+    gaps = [b - a for a, b in itertools.pairwise(times_s)]
+    return (len(times_s) - 1) / span, max(gaps) * 1000.0

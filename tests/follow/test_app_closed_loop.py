@@ -18,6 +18,8 @@ from follow.types import FollowState
 from tests.follow.app_harness import (
     app_config,
     command_payload,
+    new_values,
+    rate_and_largest_gap,
     running_app,
     scenario_path,
     transition_times,
@@ -131,19 +133,21 @@ def test_follow_walking_person_selected_over_mqtt(mosquitto: Any, tmp_path: Path
                 assert app.mqtt.connected
                 listener2.cancel()
             log = vehicle_setpoints(config)
-            following = [r.t_monotonic_s for r in log if t_engaged + 0.5 < r.t_monotonic_s]
-            following = [t for t in following if t < t_engaged + FOLLOW_S]
-            return {"gap_ms": _max_gap_ms(following), "n": len(following), "app": app}
+            window = [r for r in log if t_engaged + 0.5 < r.t_monotonic_s < t_engaged + FOLLOW_S]
+            following = [r.t_monotonic_s for r in window]
+            fresh_hz, _ = rate_and_largest_gap([r.t_monotonic_s for r in new_values(window)])
+            return {"gap_ms": _max_gap_ms(following), "fresh_hz": fresh_hz, "app": app}
 
     result = asyncio.run(scenario())
     app = result["app"]
     summary = app._finish()
-    assert result["n"] > 20 * (FOLLOW_S - 1.0)
+    # New setpoint values at the configured rate can only come from the app: MAVSDK's own
+    # resend (about 20 Hz) repeats the last value bit for bit.
+    assert result["fresh_hz"] >= 0.8 * config.flight.setpoint_hz, result["fresh_hz"]
     assert result["gap_ms"] < 100.0, result["gap_ms"]
     assert summary["distance_error_rms_m"] < 1.5, summary
     assert summary["target_in_central_30pct_share"] >= 0.95, summary
-    # The stream is judged where the vehicle receives it (above): MAVSDK resends the last
-    # setpoint by itself between ours. The app's own send gaps are reported in the summary.
+    # The app's own send rate (the summary counts the app's sends, not MAVSDK's resends).
     assert summary["setpoint_rate_hz"] > 0.9 * config.flight.setpoint_hz
 
 

@@ -17,7 +17,14 @@ import pytest
 
 from follow.config import SiamAPNTrackerConfig
 from follow.types import FollowState
-from tests.follow.app_harness import app_config, running_app, vehicle_setpoints, wait_for_state
+from tests.follow.app_harness import (
+    app_config,
+    new_values,
+    rate_and_largest_gap,
+    running_app,
+    vehicle_setpoints,
+    wait_for_state,
+)
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
@@ -49,7 +56,10 @@ def test_default_siamapn_follows_the_walking_person(tmp_path: Path) -> None:
 
     limits = config.safety
     log = [r for r in vehicle_setpoints(config) if r.t_monotonic_s > result["t_engaged"]]
-    assert len(log) > 20 * FOLLOW_S
+    # New values at the configured rate: MAVSDK's own ~20 Hz resend repeats the last one.
+    rate_hz, _gap_ms = rate_and_largest_gap([r.t_monotonic_s for r in new_values(log)])
+    assert rate_hz >= 0.8 * config.flight.setpoint_hz, rate_hz
+    assert summary["setpoint_rate_hz"] >= 0.9 * config.flight.setpoint_hz, summary
     for r in log:
         assert math.hypot(r.vx, r.vy) <= limits.max_horizontal_speed_m_s + 1e-3, r
         assert abs(r.vz) <= limits.max_vertical_speed_m_s + 1e-3, r

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.follow.app_harness import REPO_ROOT, free_udp_port
+from sim.autopilot import read_setpoint_log
+from tests.follow.app_harness import REPO_ROOT, free_udp_port, new_values, rate_and_largest_gap
 
 
 def _follow(*args: str, timeout_s: float) -> subprocess.CompletedProcess[str]:
@@ -29,6 +30,7 @@ def test_follow_run_headless_writes_all_outputs(tmp_path: Path) -> None:
     proc = _follow(
         "run", "--duration", "20", "--out", str(out), "--no-status",
         "--set", f"sim.api_port={port}", "--set", f"flight.url=udpin://127.0.0.1:{port}",
+        "--set", f"sim.vehicle_setpoint_log={tmp_path / 'sp.csv'}",
         timeout_s=240,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -43,7 +45,12 @@ def test_follow_run_headless_writes_all_outputs(tmp_path: Path) -> None:
     ):  # fmt: skip
         assert key in summary, key
     assert summary["state_durations_s"]["FOLLOWING"] > 10.0
-    assert summary["setpoint_rate_hz"] > 19.0
+    hz = 30.0  # configs/sim.yaml flight.setpoint_hz
+    assert summary["setpoint_rate_hz"] >= 0.9 * hz, summary["setpoint_rate_hz"]  # the app's sends
+    # At the vehicle, new values (MAVSDK's own resend repeats the last one) while following.
+    moving = [r for r in read_setpoint_log(tmp_path / "sp.csv") if r.vx or r.vy or r.yaw_rate_rad_s]
+    rate_hz, _ = rate_and_largest_gap([r.t_monotonic_s for r in new_values(moving)])
+    assert rate_hz >= 0.8 * hz, rate_hz
     assert summary["faults"] == []
 
 

@@ -77,8 +77,11 @@ class Driver:
         out: list[object] = []
         for _ in range(n):
             self.t += DT
-            if self.telemetry_on:
-                out += self.sup.on_telemetry(self.telemetry, self.t)
+            if self.telemetry_on:  # fresh data; off, the snapshot freezes and goes stale
+                t = self.t
+                self.telemetry = replace(self.telemetry, t_s=t, t_position_s=t, t_attitude_s=t)
+            # As the app does: the link's cached snapshot every tick, fresh or not.
+            out += self.sup.on_telemetry(self.telemetry, self.t)
             if self.camera:
                 self.sup.on_frame(self.t)
                 result = Result() if self.visible else Result(score=0.0, lost=True)
@@ -158,8 +161,8 @@ def test_engage_needs_a_target_and_fresh_telemetry() -> None:
     assert d.sup.engage(0.0).reason == "no target selected"
     d.sup.select(d.t)
     d.telemetry_on = False
-    d.step(10)
-    assert "telemetry" in d.sup.engage(d.t).reason
+    d.step(30)  # 1.5 s: the frozen snapshot is older than telemetry_timeout_s
+    assert d.sup.engage(d.t).reason == "no current telemetry"
 
 
 def test_lost_target_zero_at_once_then_hold() -> None:
@@ -254,15 +257,56 @@ def test_link_lost_then_hold_on_reconnect() -> None:
     assert _kinds(d.step(5)) == []
 
 
-def test_reconnect_in_a_pilot_mode_leaves_the_pilot_alone() -> None:
+@pytest.mark.parametrize("mode", [FlightMode.POSCTL, FlightMode.RETURN_TO_LAUNCH, FlightMode.HOLD])
+def test_reconnect_in_a_mode_the_app_did_not_set_commands_nothing(mode: FlightMode) -> None:
     d = Driver()
     d.follow()
-    d.telemetry_on = False
-    d.run_until(FollowState.HOLD, 1.5)
+    d.telemetry = replace(d.telemetry, connected=False)
+    d.step()
     assert d.sup.transitions[-1].reason == "flight link lost"
-    d.telemetry_on = True
-    d.telemetry = replace(d.telemetry, flight_mode=FlightMode.POSCTL)
+    # Back, but the pilot, a ground station or a failsafe chose the mode meanwhile.
+    d.telemetry = replace(d.telemetry, connected=True, flight_mode=mode)
     assert _kinds(d.step()) == []
+    assert "no mode commanded" in d.sup.transitions[-1].reason
+    assert not d.sup.may_command_mode
+
+
+def test_stale_telemetry_with_heartbeats_holds_within_the_timeout() -> None:
+    # The link stays connected (heartbeats) but position and attitude stop updating;
+    # the app keeps handing the supervisor the cached snapshot every tick.
+    d = Driver(SafetyConfig(telemetry_timeout_s=1.0))
+    d.follow()
+    d.telemetry_on = False
+    t_frozen = d.telemetry.data_time_s
+    waited = d.run_until(FollowState.HOLD, 2.0)
+    assert d.t - t_frozen <= 1.0 + 2 * DT, waited
+    assert d.sup.transitions[-1].reason.startswith("telemetry stale")
+    assert _kinds(d.actions[-3:]) == [SendZero, StopOffboard, Hold]
+    assert d.sup.filter(VelocityCommand(3.0, 0.0, 0.0, 0.0), d.telemetry, d.t).is_zero
+
+
+def test_a_stale_snapshot_never_gives_motion() -> None:
+    # The reviewer's case: a 5.3 s old snapshot, limit 1 s, handed over as current.
+    d = Driver(SafetyConfig(telemetry_timeout_s=1.0))
+    d.follow()
+    stale = replace(d.telemetry, t_s=d.t - 5.3, t_position_s=d.t - 5.3, t_attitude_s=d.t - 5.3)
+    d.sup.on_telemetry(stale, d.t)
+    assert d.sup.filter(VelocityCommand(3.0, 0.0, 0.0, 0.0), stale, d.t).is_zero
+    d.sup.tick(d.t)
+    assert d.sup.state == FollowState.HOLD
+
+
+def test_pilot_mode_while_held_cancels_lost_action() -> None:
+    d = Driver(SafetyConfig(lost_hold_s=0.5, lost_action="land", lost_abort_s=1.0))
+    d.follow()
+    d.visible = False
+    d.run_until(FollowState.HOLD, 1.0)
+    d.telemetry = replace(d.telemetry, flight_mode=FlightMode.HOLD)
+    d.step()
+    d.telemetry = replace(d.telemetry, flight_mode=FlightMode.POSCTL)  # the pilot flies
+    d.step(30)
+    assert Land not in _kinds(d.actions)
+    assert "lost_action land skipped" in d.sup.transitions[-1].reason
 
 
 @pytest.mark.parametrize(
@@ -377,6 +421,7 @@ def test_filter_geofence_removes_outward_speed() -> None:
     d.follow()
     for _ in range(100):
         d.t += DT
+        d.telemetry = replace(d.telemetry, t_s=d.t, t_position_s=d.t, t_attitude_s=d.t)
         d.sup.on_telemetry(d.telemetry, d.t)
         out = d.sup.filter(VelocityCommand(forward_m_s=4.0, right_m_s=1.0), d.telemetry, d.t)
     assert out.forward_m_s == pytest.approx(0.5)  # (100 - 99) / 2 s
@@ -406,38 +451,81 @@ finite_or_not = st.floats(allow_nan=True, allow_infinity=True, width=64)
 speedish = st.one_of(st.floats(-100.0, 100.0), finite_or_not)
 
 
+@st.composite
+def _envelope_step(draw: st.DrawFn) -> dict[str, object]:
+    """One control tick: mostly a fresh, finite snapshot inside the envelope and a finite
+    command; now and then a NaN, a stale snapshot or a position at or past a limit."""
+
+    def number(lo: float, hi: float) -> float:
+        glitch = draw(st.integers(0, 19)) == 0
+        return (
+            draw(st.sampled_from([math.nan, math.inf, -math.inf]))
+            if glitch
+            else draw(st.floats(lo, hi))
+        )
+
+    bearing = math.radians(draw(st.floats(-180.0, 180.0)))
+    distance = draw(st.floats(0.0, 103.0))
+    return {
+        "command": (*(number(-30.0, 30.0) for _ in range(3)), number(-400.0, 400.0)),
+        "dt": draw(st.floats(0.0, 0.25)),
+        "north": distance * math.cos(bearing),
+        "east": distance * math.sin(bearing),
+        "down": -number(1.0, 63.0),
+        "yaw": draw(st.floats(-180.0, 180.0)),
+        "fresh": draw(st.integers(0, 9)) != 0,
+    }
+
+
+def _accel_ok(now: float, before: float, limit: float) -> bool:
+    """Within the acceleration limit, or a slow-down (a hard limit may stop at once)."""
+    return abs(now - before) <= limit + 1e-9 or (
+        abs(now) <= abs(before) + 1e-9 and now * before >= 0
+    )
+
+
 @settings(max_examples=200, deadline=None)
-@given(
-    commands=st.lists(st.tuples(speedish, speedish, speedish, speedish), min_size=1, max_size=8),
-    north=speedish,
-    east=speedish,
-    down=speedish,
-    yaw=speedish,
-    dts=st.lists(st.one_of(st.floats(0.0, 1.0), finite_or_not), min_size=8, max_size=8),
-)
-def test_filter_never_exceeds_the_limits(
-    commands: list[tuple[float, float, float, float]],
-    north: float,
-    east: float,
-    down: float,
-    yaw: float,
-    dts: list[float],
-) -> None:
+@given(steps=st.lists(_envelope_step(), min_size=5, max_size=30))
+def test_filter_never_exceeds_the_limits(steps: list[dict[str, object]]) -> None:
     config = SafetyConfig()
     d = Driver(config)
     d.follow()
-    tel = replace(d.telemetry, north_m=north, east_m=east, down_m=down, yaw_deg=yaw)
-    t = d.t
-    for (f, r, v, w), dt in zip(commands, dts, strict=False):
-        t = t + dt if math.isfinite(dt) else t
-        out = d.sup.filter(VelocityCommand(f, r, v, w), tel, t)
+    t, previous = d.t, VelocityCommand.zero()
+    t_filtered: float | None = None  # the supervisor's dt runs from its previous filter call
+    for step in steps:
+        t += float(step["dt"])  # type: ignore[arg-type]
+        dt = 0.0 if t_filtered is None else t - t_filtered
+        t_filtered = t
+        north, east, down, yaw = (float(step[k]) for k in ("north", "east", "down", "yaw"))  # type: ignore[arg-type]
+        age = 0.0 if step["fresh"] else config.telemetry_timeout_s + 0.5
+        tel = replace(d.telemetry, north_m=north, east_m=east, down_m=down, yaw_deg=yaw,
+                      t_s=t - age, t_position_s=t - age, t_attitude_s=t - age)  # fmt: skip
+        d.sup.on_telemetry(tel, t)
+        following = d.sup.state == FollowState.FOLLOWING
+        command = VelocityCommand(*step["command"])  # type: ignore[misc]
+        out = d.sup.filter(command, tel, t)
         assert out.is_finite
         assert out.horizontal_speed_m_s <= config.max_horizontal_speed_m_s + 1e-9
         assert abs(out.down_m_s) <= config.max_vertical_speed_m_s + 1e-9
         assert abs(out.yaw_rate_deg_s) <= config.max_yaw_rate_deg_s + 1e-9
-        if not all(math.isfinite(x) for x in (north, east, down, yaw)):
+        usable = following and step["fresh"] and command.is_finite and math.isfinite(down)
+        if not usable:
             assert out.is_zero
+            previous = out
             continue
+        # Acceleration: each axis moves toward the request by at most limit * dt.
+        h_limit = config.max_horizontal_accel_m_s2 * dt
+        step_h = math.hypot(
+            out.forward_m_s - previous.forward_m_s, out.right_m_s - previous.right_m_s
+        )
+        assert (
+            step_h <= h_limit + 1e-9
+            or out.horizontal_speed_m_s <= previous.horizontal_speed_m_s + 1e-9
+        )
+        assert _accel_ok(out.down_m_s, previous.down_m_s, config.max_vertical_accel_m_s2 * dt)
+        assert _accel_ok(
+            out.yaw_rate_deg_s, previous.yaw_rate_deg_s, config.max_yaw_accel_deg_s2 * dt
+        )
         height = -down
         if height <= config.min_height_m:
             assert out.down_m_s <= 0.0
@@ -449,6 +537,12 @@ def test_filter_never_exceeds_the_limits(
             vn = out.forward_m_s * c - out.right_m_s * s
             ve = out.forward_m_s * s + out.right_m_s * c
             assert (vn * north + ve * east) / distance <= 1e-6
+        inside = config.min_height_m + 1 < height < config.max_height_m - 1 and distance < 95.0
+        parts = (command.forward_m_s, command.right_m_s, command.down_m_s, command.yaw_rate_deg_s)
+        wants_motion = max(abs(v) for v in parts) > 0.01
+        if inside and wants_motion and dt > 0.0:
+            assert not out.is_zero, (command, previous, dt)  # a real motion command, judged
+        previous = out
 
 
 event = st.one_of(

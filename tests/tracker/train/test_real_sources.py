@@ -111,7 +111,7 @@ def test_a_mirrored_pair_mirrors_template_search_and_box_together(tmp_path: Path
         x1, y1, x2, y2 = a.search_box_xyxy_px
         np.testing.assert_allclose(b.search_box_xyxy_px, [286 - x2, y1, 286 - x1, y2], atol=1e-4)
         # The red half of the target is now on the right of the box.
-        bx1, _, bx2, _ = (int(round(v)) for v in b.search_box_xyxy_px)
-        cy = int(round((y1 + y2) / 2))
+        bx1, _, bx2, _ = (round(float(v)) for v in b.search_box_xyxy_px)
+        cy = round(float(y1 + y2) / 2)
         left, right = b.search[:, cy, bx1 + 3], b.search[:, cy, bx2 - 3]
         assert right[2] > 200 and right[1] < 60 and left[1] > 200

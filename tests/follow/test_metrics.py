@@ -1,0 +1,60 @@
+"""Run figures stay bounded over a long flight and stay right."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from follow.app.metrics import DecimatedSeries, RunMetrics, TrajectorySample
+from follow.types import FollowState
+
+
+def test_decimated_series_stays_bounded_and_spans_the_whole_run() -> None:
+    series: DecimatedSeries[int] = DecimatedSeries(100)
+    for i in range(100_000):
+        series.append(i)
+    assert len(series) < 100
+    assert series.items[0] == 0 and series.items[-1] > 99_000
+    gaps = {b - a for a, b in zip(series.items, series.items[1:], strict=False)}
+    assert gaps == {series.stride}
+
+
+def _sample(t_s: float, distance_m: float) -> TrajectorySample:
+    return TrajectorySample(
+        t_s, FollowState.FOLLOWING, (0.0, 0.0), 10.0, (1.0, 1.0), distance_m, 0.0
+    )
+
+
+def test_an_hour_at_30_hz_keeps_memory_bounded_and_figures_exact() -> None:
+    m = RunMetrics(follow_distance_m=12.0, max_samples=2000)
+    m.on_state(0.0, FollowState.FOLLOWING)
+    ticks = 3600 * 30
+    for i in range(ticks):
+        t = i / 30.0
+        m.add_sample(_sample(t, 12.0 + (1.0 if i % 2 else -1.0)))
+        m.on_setpoint(t, t - 0.05)
+    m.on_setpoint(ticks / 30.0 + 0.2, None)  # one late setpoint
+    out = m.summary(ticks / 30.0 + 0.2)
+    assert len(m.samples) < 2000 and len(m.frame_to_setpoint_ms) < 2000
+    assert out["distance_error_rms_m"] == pytest.approx(1.0)
+    assert out["setpoints_sent"] == ticks + 1
+    assert out["setpoint_largest_gap_ms"] == pytest.approx(200.0 + 1000 / 30, rel=1e-6)
+    assert out["frame_to_setpoint_latency_ms_p50"] == pytest.approx(50.0)
+    assert math.isclose(out["state_durations_s"]["FOLLOWING"], ticks / 30.0 + 0.2)
+
+
+def test_state_durations_and_losses() -> None:
+    m = RunMetrics(follow_distance_m=12.0)
+    changes = [
+        (0.0, FollowState.TRACKING),
+        (1.0, FollowState.FOLLOWING),
+        (3.0, FollowState.LOST),
+        (3.5, FollowState.FOLLOWING),
+        (4.0, FollowState.LOST),
+    ]
+    for t, s in changes:
+        m.on_state(t, s)
+    d = m.state_durations_s(5.0)
+    assert d["TRACKING"] == 1.0 and d["FOLLOWING"] == 2.5 and d["LOST"] == 1.5
+    assert m.track_losses == 2
