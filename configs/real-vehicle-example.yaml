@@ -19,7 +19,7 @@ tracker:
   # The shipped checkpoint is trained on the synthetic world only: on real footage it
   # trails OpenCV's CSRT (docs/model-card.md). Give weights trained on real data here.
   type: siamapn
-  weights: ../weights/siamapn-sim.pt
+  # weights: PATH             # unset: the shipped weights/siamapn-sim.pt
   device: cpu
   precision: auto
   lost_score: 0.8

@@ -17,7 +17,6 @@ import numpy as np
 import torch
 
 from tracker.agreement import stepwise_iou
-from tracker.checkpoint import load_siamapn
 from tracker.config import TrackerConfig
 from tracker.inference import resolve_precision
 from tracker.models import SiamAPN
@@ -30,7 +29,7 @@ from tracker.speed import (
     matmul_step,
     time_modes,
 )
-from tracker.untrained import untrained_with_valid_anchors
+from tracker.weights import load_weights
 
 __all__ = ["run"]
 
@@ -172,7 +171,7 @@ def _device_line(
 
 def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     """Run the benchmark; one result dict per device (CPU first, CUDA when available)."""
-    model = load_siamapn(args.weights) if args.weights else untrained_with_valid_anchors(0)
+    model = load_weights(args.weights)
     macs = count_macs(model)
     torch.set_num_threads(args.threads)
     lines = [_device_line(model, torch.device("cpu"), args, macs)]

@@ -51,8 +51,9 @@ class SiamAPNFrameTracker:
 
     def __init__(self, config: SiamAPNTrackerConfig) -> None:
         import tracker
+        from tracker.weights import load_weights
 
-        model = tracker.load_siamapn(config.weights, device=config.device)
+        model = load_weights(config.weights, device=config.device)
         self._tracker = tracker.SiamAPNTracker(
             model, siamapn_tracker_config(config), device=config.device
         )
@@ -96,6 +97,10 @@ def weights_identity(config: SiamAPNTrackerConfig | OracleTrackerConfig) -> dict
         return {"backend": "oracle"}
     import hashlib
 
-    path = Path(config.weights)
+    from tracker.weights import RANDOM_WEIGHTS, shipped_weights_path
+
+    if config.weights is not None and str(config.weights) == RANDOM_WEIGHTS:
+        return {"backend": "siamapn", "weights": RANDOM_WEIGHTS, "sha256": None}
+    path = shipped_weights_path() if config.weights is None else Path(config.weights)
     digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
     return {"backend": "siamapn", "weights": str(path), "sha256": digest}

@@ -268,6 +268,10 @@ class FollowApp:
 
         root = self.options.out_dir / "recordings" if self.options.out_dir else cfg.out_dir
         weights = getattr(self.config.tracker, "weights", None)
+        if self.config.tracker.type == "siamapn" and weights is None:
+            from tracker.weights import shipped_weights_path
+
+            weights = shipped_weights_path()
         self.recorder = Recorder(
             recorder_config_from_app(self.config),
             root,

@@ -26,7 +26,11 @@ def add_tracker_bench_options(parser: argparse.ArgumentParser) -> None:
         choices=("bf16", "fp16", "auto"),
         help="reduced-precision mode to compare with fp32 (default auto)",
     )
-    parser.add_argument("--weights", help="checkpoint (default: random weights, valid anchors)")
+    parser.add_argument(
+        "--weights",
+        help="checkpoint (default: the shipped weights/siamapn-sim.pt; 'random' for "
+        "untrained weights with valid anchors)",
+    )
     parser.add_argument("--no-official", action="store_true", help="skip the official modes")
     parser.add_argument("--no-cuda", action="store_true", help="skip the CUDA line")
     parser.add_argument(

@@ -27,7 +27,11 @@ def register(subparsers: Any) -> None:
         required=True,
         help="tracker to evaluate (repeat for several)",
     )
-    p.add_argument("--weights", type=Path, default=None, help="SiamAPN weights (for siamapn)")
+    p.add_argument(
+        "--weights",
+        default=None,
+        help="SiamAPN weights for siamapn (default: the shipped weights/siamapn-sim.pt)",
+    )
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--max-frames", type=int, default=None, help="evaluate only the first N frames")
     p.add_argument("--sequence", action="append", default=None, help="only these sequence names")
@@ -55,11 +59,10 @@ def _factories(args: argparse.Namespace) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name in dict.fromkeys(args.tracker):
         if name == "siamapn":
-            if args.weights is None:
-                raise ValueError("--tracker siamapn needs --weights PATH")
-            from tracker import SiamAPNTracker, TrackerConfig, load_siamapn
+            from tracker import SiamAPNTracker, TrackerConfig
+            from tracker.weights import load_weights
 
-            model = load_siamapn(args.weights)
+            model = load_weights(args.weights)
             cfg = dataclasses.replace(
                 TrackerConfig(precision=args.precision), **_tracker_params(args.tracker_param)
             )

@@ -32,7 +32,11 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("track", help="track a target through a video or image folder")
     p.add_argument("source", nargs="?", help="video file or folder of images")
     p.add_argument("--init", help="first-frame box x,y,w,h in pixels")
-    p.add_argument("--weights", help="official SiamAPN or siamfollow checkpoint (default: random)")
+    p.add_argument(
+        "--weights",
+        help="official SiamAPN or siamfollow checkpoint (default: the shipped "
+        "weights/siamapn-sim.pt; 'random' for untrained weights that track nothing)",
+    )
     p.add_argument("--out", default="runs/track", help="output folder (default runs/track)")
     p.add_argument(
         "--precision",
@@ -138,17 +142,18 @@ def _draw(frame: np.ndarray, box: tuple[float, ...], score: float, lost: bool) -
 
 
 def _build_tracker(args: argparse.Namespace) -> Any:
-    from tracker import CheckpointError, SiamAPNTracker, TrackerConfig, load_siamapn
-    from tracker.untrained import untrained_with_valid_anchors
+    from tracker import CheckpointError, SiamAPNTracker, TrackerConfig
+    from tracker.weights import RANDOM_WEIGHTS, load_weights, resolve_weights
 
-    if args.weights:
-        try:
-            model = load_siamapn(args.weights)
-        except CheckpointError as exc:
-            raise TrackCliError(str(exc)) from exc
+    try:
+        path = resolve_weights(args.weights)
+        model = load_weights(args.weights)
+    except CheckpointError as exc:
+        raise TrackCliError(str(exc)) from exc
+    if args.weights == RANDOM_WEIGHTS:
+        log.warning("--weights random: untrained SiamAPN weights (they track nothing)")
     else:
-        log.warning("no --weights given: using untrained SiamAPN weights (tracks nothing)")
-        model = untrained_with_valid_anchors(seed=0)
+        log.info("SiamAPN weights: %s", path)
     overrides: dict[str, Any] = {"precision": args.precision}
     if args.lost_score is not None:
         overrides["lost_score_threshold"] = args.lost_score

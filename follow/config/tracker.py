@@ -16,9 +16,11 @@ class SiamAPNTrackerConfig(Section):
     """SiamAPN inference on the newest frame."""
 
     type: Literal["siamapn"] = Field(default="siamapn", description="Backend kind: SiamAPN.")
-    weights: Path = Field(
+    weights: Path | None = Field(
+        default=None,
         description="Checkpoint file (ours or the official state_dict); relative: against "
-        "the config file's folder."
+        "the config file's folder. Unset: the shipped weights/siamapn-sim.pt "
+        "(tracker.weights); 'random' gives untrained weights that track nothing.",
     )
     device: str = Field(
         default="cpu", min_length=1, description="torch device, e.g. 'cpu', 'cuda:0'."

@@ -34,10 +34,10 @@ def build_image_tracker(
         import tracker
 
         if name == "siamapn":
-            if weights is None:
-                raise ReplayError("--tracker siamapn needs --weights FILE")
+            from tracker.weights import load_weights
+
             try:
-                model = tracker.load_siamapn(weights, device=device)
+                model = load_weights(weights, device=device)  # None: the shipped checkpoint
             except (OSError, tracker.CheckpointError) as exc:
                 raise ReplayError(f"cannot load weights {weights}: {exc}") from exc
         else:

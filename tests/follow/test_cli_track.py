@@ -88,3 +88,39 @@ def test_bad_arguments_exit_2_with_a_reason(tmp_path, capsys, argv, message) -> 
     argv = [str(clip) if a == "CLIP" else a for a in argv] + ["--out", str(tmp_path / "o")]
     assert main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+def _weights_logged(caplog: pytest.LogCaptureFixture) -> list[str]:
+    return [r.getMessage() for r in caplog.records if "weights" in r.getMessage()]
+
+
+@pytest.mark.integration
+def test_track_without_weights_runs_the_shipped_checkpoint(tmp_path, caplog) -> None:
+    from tracker.weights import shipped_weights_path
+
+    clip = tmp_path / "clip.mp4"
+    _write_clip(clip, 3)
+    out = tmp_path / "out"
+    caplog.set_level("INFO")
+    rc = main(["track", str(clip), "--init", "20,30,25,30", "--out", str(out)])
+    assert rc == 0
+    assert any(str(shipped_weights_path()) in m for m in _weights_logged(caplog))
+    # The same frames with explicitly random weights give other boxes.
+    out_random = tmp_path / "random"
+    rc = main(["track", str(clip), "--init", "20,30,25,30", "--out", str(out_random),
+               "--weights", "random"])  # fmt: skip
+    assert rc == 0
+    assert any("--weights random" in m for m in _weights_logged(caplog))
+    assert _rows(out)[1:] != _rows(out_random)[1:]
+
+
+def test_track_with_the_shipped_checkpoint_missing_is_an_error(tmp_path, monkeypatch, capsys):
+    import tracker.weights
+
+    monkeypatch.setattr(tracker.weights, "_WEIGHTS_DIR", tmp_path / "nowhere")
+    clip = tmp_path / "clip.mp4"
+    _write_clip(clip, 2)
+    rc = main(["track", str(clip), "--init", "20,30,25,30", "--out", str(tmp_path / "o")])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "shipped SiamAPN checkpoint not found" in err and "--weights random" in err

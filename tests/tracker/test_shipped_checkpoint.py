@@ -16,6 +16,7 @@ from follow.config import SiamAPNTrackerConfig, load_config
 from tracker.eval.runner import run_sequence
 from tracker.train.datasets import read_got10k_sequence
 from tracker.untrained import untrained_with_valid_anchors
+from tracker.weights import shipped_weights_path
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 WEIGHTS = REPO_ROOT / "weights" / "siamapn-sim.pt"
@@ -37,7 +38,8 @@ def test_shipped_checkpoint_loads_strictly_with_its_provenance() -> None:
 def test_shipped_checkpoint_is_the_default_tracker() -> None:
     config = load_config(None)
     assert isinstance(config.tracker, SiamAPNTrackerConfig)
-    assert Path(config.tracker.weights).resolve() == WEIGHTS.resolve()
+    assert config.tracker.weights is None  # unset: the one shipped checkpoint
+    assert shipped_weights_path().resolve() == WEIGHTS.resolve()
 
 
 @pytest.mark.slow

@@ -5,7 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from tracker.train.config import SourceConfig, TrainConfig
-from tracker.train.datasets import VideoSequence, read_coco, read_crop511, read_got10k, read_lasot, read_otb
+from tracker.train.datasets import (
+    VideoSequence,
+    read_coco,
+    read_crop511,
+    read_got10k,
+    read_lasot,
+    read_otb,
+)
 from tracker.train.errors import DatasetError
 from tracker.train.sampler import PairSource
 

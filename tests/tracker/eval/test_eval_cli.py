@@ -126,9 +126,16 @@ def test_follow_eval_siamapn_and_mil_side_by_side(shared_data: Path, tmp_path: P
     assert all(int(r["on_target_frames"]) + int(r["off_target_frames"]) <= 2 for r in cal.values())
 
 
-def test_siamapn_without_weights_is_a_usage_error(tmp_path: Path, shared_data: Path) -> None:
-    rc = main(["eval", str(shared_data / "sot"), "--tracker", "siamapn", "--out", str(tmp_path)])
-    assert rc == 2
+def test_siamapn_without_weights_runs_the_shipped_checkpoint(
+    tmp_path: Path, shared_data: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import tracker.weights
+
+    args = ["eval", str(shared_data / "sot"), "--tracker", "siamapn", "--max-frames", "3",
+            "--sequence", "dtb70_Surfing06", "--out", str(tmp_path / "a")]  # fmt: skip
+    assert main(args) == 0
+    monkeypatch.setattr(tracker.weights, "_WEIGHTS_DIR", tmp_path / "nowhere")
+    assert main([*args[:-1], str(tmp_path / "b")]) == 2  # missing: an error, never random
 
 
 @pytest.mark.parametrize(

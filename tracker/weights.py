@@ -1,0 +1,70 @@
+"""The shipped SiamAPN checkpoint: the one place that says which file it is and where.
+
+Every entry point (``follow track``, ``follow eval --tracker siamapn``, ``follow bench
+tracker``, ``follow replay``, the app's ``tracker.weights``) uses :func:`resolve_weights`,
+so an omitted ``--weights`` means the shipped checkpoint, never random weights. Random
+weights (valid anchors, tracking nothing) need the explicit word ``random``.
+
+The file is ``weights/siamapn-sim.pt`` of the checkout (beside the ``tracker`` package).
+A missing file is a :class:`WeightsNotFoundError` that names the path and the way out,
+never a silent fallback.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from tracker.errors import CheckpointError
+
+if TYPE_CHECKING:
+    from tracker.models import SiamAPN
+
+__all__ = [
+    "RANDOM_WEIGHTS",
+    "SHIPPED_WEIGHTS",
+    "WeightsNotFoundError",
+    "load_weights",
+    "resolve_weights",
+    "shipped_weights_path",
+]
+
+SHIPPED_WEIGHTS = "siamapn-sim.pt"
+RANDOM_WEIGHTS = "random"
+_WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
+
+
+class WeightsNotFoundError(CheckpointError):
+    """The weights file asked for (or the shipped one) is not there."""
+
+
+def shipped_weights_path() -> Path:
+    """Where the shipped checkpoint lives (``weights/siamapn-sim.pt`` of the checkout)."""
+    return _WEIGHTS_DIR / SHIPPED_WEIGHTS
+
+
+def resolve_weights(weights: str | os.PathLike[str] | None) -> Path | None:
+    """The file to load for ``weights``: None means the shipped checkpoint; ``"random"``
+    gives None (the caller builds untrained weights); a missing file is an error."""
+    if weights is not None and str(weights) == RANDOM_WEIGHTS:
+        return None
+    path = shipped_weights_path() if weights is None else Path(weights).expanduser()
+    if not path.is_file():
+        what = "the shipped SiamAPN checkpoint" if weights is None else "SiamAPN weights"
+        raise WeightsNotFoundError(
+            f"{path}: {what} not found (give --weights PATH, or --weights random for "
+            "untrained weights that track nothing)"
+        )
+    return path
+
+
+def load_weights(weights: str | os.PathLike[str] | None, device: str = "cpu") -> SiamAPN:
+    """The SiamAPN model for ``weights`` (see :func:`resolve_weights`), in eval mode."""
+    from tracker.checkpoint import load_siamapn
+    from tracker.untrained import untrained_with_valid_anchors
+
+    path = resolve_weights(weights)
+    if path is None:
+        return untrained_with_valid_anchors(seed=0).to(device)
+    return load_siamapn(path, device)
