@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from follow.app.oracle import OracleSettings, OracleTracker, TruthLike
-from follow.config import OracleTrackerConfig, SiamAPNTrackerConfig
+from follow.config import NanoTrackTrackerConfig, OracleTrackerConfig, SiamAPNTrackerConfig
 from follow.types import Frame
 
 __all__ = [
@@ -67,14 +67,36 @@ class SiamAPNFrameTracker:
         return self._tracker.update(frame.image_bgr)
 
 
+class NanoTrackFrameTracker:
+    """``tracker.eval.nanotrack.NanoTrackTracker`` driven with ``Frame`` values."""
+
+    def __init__(self, config: NanoTrackTrackerConfig) -> None:
+        from tracker.eval.nanotrack import NanoTrackTracker
+
+        self._tracker = NanoTrackTracker(config.backbone_onnx, config.head_onnx, config.lost_score)
+
+    def init(self, frame: Frame, box_xywh_px: tuple[float, float, float, float]) -> None:
+        """Start on the selected box of ``frame``."""
+        self._tracker.init(frame.image_bgr, box_xywh_px)
+
+    def update(self, frame: Frame) -> Any:
+        """Track on ``frame``; returns a ``tracker.TrackResult``."""
+        return self._tracker.update(frame.image_bgr)
+
+
+AnyTrackerConfig = SiamAPNTrackerConfig | NanoTrackTrackerConfig | OracleTrackerConfig
+
+
 def build_frame_tracker(
-    config: SiamAPNTrackerConfig | OracleTrackerConfig,
+    config: AnyTrackerConfig,
     truth_of: Callable[[int], TruthLike | None] | None,
     fps: float,
-) -> SiamAPNFrameTracker | OracleTracker:
+) -> SiamAPNFrameTracker | NanoTrackFrameTracker | OracleTracker:
     """The tracker a config describes. The oracle needs ``truth_of`` (the sim camera)."""
     if isinstance(config, SiamAPNTrackerConfig):
         return SiamAPNFrameTracker(config)
+    if isinstance(config, NanoTrackTrackerConfig):
+        return NanoTrackFrameTracker(config)
     if truth_of is None:
         raise ValueError("the oracle tracker needs the sim camera's ground truth")
     frames = max(1, round(config.dropout_duration_s * fps))
@@ -91,16 +113,26 @@ def build_frame_tracker(
     return OracleTracker(truth_of, settings)
 
 
-def weights_identity(config: SiamAPNTrackerConfig | OracleTrackerConfig) -> dict[str, Any]:
-    """What the run used as a tracker: backend and, for SiamAPN, the weights' file and hash."""
+def _sha256(path: Path) -> str | None:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+
+
+def weights_identity(config: AnyTrackerConfig) -> dict[str, Any]:
+    """What the run used as a tracker: backend and its weights' files and hashes."""
     if isinstance(config, OracleTrackerConfig):
         return {"backend": "oracle"}
-    import hashlib
+    if isinstance(config, NanoTrackTrackerConfig):
+        return {
+            "backend": "nanotrack",
+            "weights": [str(config.backbone_onnx), str(config.head_onnx)],
+            "sha256": [_sha256(Path(config.backbone_onnx)), _sha256(Path(config.head_onnx))],
+        }
 
     from tracker.weights import RANDOM_WEIGHTS, shipped_weights_path
 
     if config.weights is not None and str(config.weights) == RANDOM_WEIGHTS:
         return {"backend": "siamapn", "weights": RANDOM_WEIGHTS, "sha256": None}
     path = shipped_weights_path() if config.weights is None else Path(config.weights)
-    digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
-    return {"backend": "siamapn", "weights": str(path), "sha256": digest}
+    return {"backend": "siamapn", "weights": str(path), "sha256": _sha256(path)}

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-TRACKERS = ("siamapn", "csrt", "kcf", "mil")
+TRACKERS = ("siamapn", "nanotrack", "csrt", "kcf", "mil")
 
 
 def register(subparsers: Any) -> None:
@@ -33,6 +33,13 @@ def register(subparsers: Any) -> None:
         help="SiamAPN weights for siamapn (default: the shipped weights/siamapn-sim.pt)",
     )
     p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument(
+        "--nanotrack-dir",
+        type=Path,
+        default=None,
+        help="folder with NanoTrack v2's nanotrack_backbone_sim.onnx and nanotrack_head_sim.onnx "
+        "(for --tracker nanotrack), e.g. ../shared/models/nanotrack/v2",
+    )
     p.add_argument("--max-frames", type=int, default=None, help="evaluate only the first N frames")
     p.add_argument("--sequence", action="append", default=None, help="only these sequence names")
     p.add_argument(
@@ -67,6 +74,13 @@ def _factories(args: argparse.Namespace) -> dict[str, Any]:
                 TrackerConfig(precision=args.precision), **_tracker_params(args.tracker_param)
             )
             out[name] = lambda m=model, c=cfg: SiamAPNTracker(m, c, device=args.device)
+        elif name == "nanotrack":
+            from tracker.eval.nanotrack import NanoTrackTracker, nanotrack_paths
+
+            if args.nanotrack_dir is None:
+                raise ValueError("--tracker nanotrack needs --nanotrack-dir DIR")
+            backbone, head = nanotrack_paths(args.nanotrack_dir)
+            out[name] = lambda b=backbone, h=head: NanoTrackTracker(b, h)
         else:
             opencv_factory(name)  # fail now, with the fix in the message, if it is missing
             out[name] = lambda k=name: OpenCVTracker(k)

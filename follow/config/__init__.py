@@ -40,7 +40,12 @@ from follow.config.source import (
     SimSourceConfig,
     SourceConfig,
 )
-from follow.config.tracker import OracleTrackerConfig, SiamAPNTrackerConfig, TrackerBackendConfig
+from follow.config.tracker import (
+    NanoTrackTrackerConfig,
+    OracleTrackerConfig,
+    SiamAPNTrackerConfig,
+    TrackerBackendConfig,
+)
 
 __all__ = [
     "DEFAULT_CONFIG_PATH",
@@ -56,6 +61,7 @@ __all__ = [
     "LinearAxisConfig",
     "MqttConfig",
     "MqttTlsConfig",
+    "NanoTrackTrackerConfig",
     "OpenCVSourceConfig",
     "OracleTrackerConfig",
     "PidGainsConfig",

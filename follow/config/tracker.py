@@ -9,7 +9,12 @@ from pydantic import Field
 
 from follow.config._base import Section
 
-__all__ = ["OracleTrackerConfig", "SiamAPNTrackerConfig", "TrackerBackendConfig"]
+__all__ = [
+    "NanoTrackTrackerConfig",
+    "OracleTrackerConfig",
+    "SiamAPNTrackerConfig",
+    "TrackerBackendConfig",
+]
 
 
 class SiamAPNTrackerConfig(Section):
@@ -54,6 +59,25 @@ class SiamAPNTrackerConfig(Section):
     )
 
 
+class NanoTrackTrackerConfig(Section):
+    """NanoTrack v2 through OpenCV's TrackerNano, to compare with SiamAPN in the loop."""
+
+    type: Literal["nanotrack"] = Field(
+        default="nanotrack", description="Backend kind: NanoTrack v2 (OpenCV TrackerNano)."
+    )
+    backbone_onnx: Path = Field(
+        description="NanoTrack v2 backbone graph (nanotrack_backbone_sim.onnx); relative: "
+        "against the config file's folder."
+    )
+    head_onnx: Path = Field(
+        description="NanoTrack v2 neck and head graph (nanotrack_head_sim.onnx); relative: "
+        "against the config file's folder."
+    )
+    lost_score: float = Field(
+        default=0.3, ge=0.0, le=1.0, description="A score below this is reported lost."
+    )
+
+
 class OracleTrackerConfig(Section):
     """The sim's ground-truth box with noise, latency and dropouts (sim source only)."""
 
@@ -89,5 +113,6 @@ class OracleTrackerConfig(Section):
 
 
 TrackerBackendConfig = Annotated[
-    SiamAPNTrackerConfig | OracleTrackerConfig, Field(discriminator="type")
+    SiamAPNTrackerConfig | NanoTrackTrackerConfig | OracleTrackerConfig,
+    Field(discriminator="type"),
 ]

@@ -26,6 +26,7 @@ __all__ = [
     "ModelInit",
     "OptimConfig",
     "SourceConfig",
+    "TeacherConfig",
     "TrainConfig",
     "ValidationSplit",
     "config_from_mapping",
@@ -47,6 +48,15 @@ class SourceConfig:
     frame_range: int = 100  # max frame gap between template and search
     sequences: tuple[str, ...] = ()  # crop511 only: just these sequences (empty: all)
     exclude: tuple[str, ...] = ()  # crop511 only: never these (the validation split)
+
+
+@dataclass(frozen=True)
+class TeacherConfig:
+    """A real-trained teacher's response distilled into cls1 and cls2 (training only)."""
+
+    type: Literal["nanotrack_v2"] = "nanotrack_v2"
+    model_dir: str = "../shared/models/nanotrack/v2"  # the ONNX pair OpenCV's TrackerNano loads
+    weight: float = 1.0  # of the distillation term beside the hard-label losses
 
 
 @dataclass(frozen=True)
@@ -113,6 +123,7 @@ class TrainConfig:
     labels: AnchorLabelConfig = field(default_factory=AnchorLabelConfig)
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
     validation: ValidationSplit | None = None
+    teacher: TeacherConfig | None = None
 
     def __post_init__(self) -> None:
         checks = [
@@ -149,6 +160,8 @@ class TrainConfig:
                 )
             )
         checks.extend(self._validation_checks())
+        if self.teacher is not None:
+            checks.append((self.teacher.weight > 0, "teacher.weight", "must be > 0"))
         for ok, name, why in checks:
             if not ok:
                 raise TrainConfigError(f"{name}: {why}")

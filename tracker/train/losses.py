@@ -63,10 +63,11 @@ class LossBreakdown:
     loc_l1: torch.Tensor
     loc_iou: torch.Tensor
     shape: torch.Tensor
+    distill: torch.Tensor | None = None  # the teacher term, when a teacher is configured
 
     def scalars(self) -> dict[str, float]:
         """Every term as a Python float, keyed by name."""
-        return {
+        out = {
             "loss": float(self.total.detach()),
             "cls1": float(self.cls1),
             "cls2": float(self.cls2),
@@ -75,6 +76,9 @@ class LossBreakdown:
             "loc_iou": float(self.loc_iou),
             "shape": float(self.shape),
         }
+        if self.distill is not None:
+            out["distill"] = float(self.distill)
+        return out
 
 
 def _flat_logits(logits: torch.Tensor) -> torch.Tensor:

@@ -7,6 +7,7 @@ so a resumed run continues exactly where the checkpoint was written.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import os
 import time
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn.parallel import DistributedDataParallel
@@ -37,6 +39,7 @@ from tracker.train.runtime import (
 from tracker.train.sampler import PairSampler, PairSource
 from tracker.train.schedule import EpochLRSchedule, apply_backbone_phase, trainable_backbone_layers
 from tracker.train.sources import build_sources
+from tracker.train.teacher import NanoTrackTeacher, distillation_loss
 
 __all__ = ["STATE_FORMAT", "StepResult", "Trainer", "grid_for_search_size"]
 
@@ -107,6 +110,7 @@ class Trainer:
         self.grid = grid_for_search_size(
             config.sampler.search_size_px, config.sampler.exemplar_size_px
         )
+        self.teacher = self._build_teacher()
         self.schedule = EpochLRSchedule(config.optim, config.epochs)
         self.global_batch = config.batch_size * self.dist.world_size
         self.steps_per_epoch = max(1, config.pairs_per_epoch // self.global_batch)
@@ -141,6 +145,16 @@ class Trainer:
                     f"{backbone}: backbone keys differ: missing {missing[:6]}, "
                     f"unexpected {unexpected[:6]}"
                 )
+
+    def _build_teacher(self) -> NanoTrackTeacher | None:
+        teacher = self.cfg.teacher
+        if teacher is None:
+            return None
+        model_dir = self.cfg.resolve(teacher.model_dir, self.base_dir)
+        assert model_dir is not None
+        g = self.grid
+        centres = g.stride_px * np.arange(g.size) + g.offset_px
+        return NanoTrackTeacher(model_dir, centres, self.cfg.sampler.search_size_px)
 
     @property
     def epoch(self) -> int:
@@ -197,7 +211,16 @@ class Trainer:
         negative = batch["negative"].to(self.device)
         static = static_targets(box, self.grid, gen, self.cfg.labels, negative)
         anchor = anchor_targets(anchors, box, self.grid, gen, self.cfg.labels, negative)
-        return siamapn_loss(outputs, static, anchor, anchors, self.cfg.loss)
+        losses = siamapn_loss(outputs, static, anchor, anchors, self.cfg.loss)
+        if self.teacher is None or self.cfg.teacher is None:
+            return losses
+        target = self.teacher(batch["template"], batch["search"]).to(self.device)
+        distill = distillation_loss(outputs.cls1, target) + distillation_loss(outputs.cls2, target)
+        return dataclasses.replace(
+            losses,
+            total=losses.total + self.cfg.teacher.weight * distill,
+            distill=distill.detach(),
+        )
 
     def train_step(self, batch: dict[str, torch.Tensor]) -> StepResult:
         """One SGD step on ``batch``; skipped when the loss or the gradient is not finite.

@@ -166,3 +166,17 @@ def test_tracker_params_reach_the_tracker() -> None:
         "penalty_k": 0.1,
         "lost_after_frames": 5,
     }
+
+
+def test_nanotrack_baseline_runs_from_a_given_folder(tmp_path: Path, shared_data: Path) -> None:
+    models = shared_data.parent / "models" / "nanotrack" / "v2"
+    if not models.is_dir():
+        pytest.skip("shared/models/nanotrack absent")
+    args = ["eval", str(shared_data / "sot"), "--tracker", "nanotrack", "--max-frames", "20",
+            "--sequence", "uavdt_S1301", "--out", str(tmp_path / "a")]  # fmt: skip
+    assert main([*args, "--nanotrack-dir", str(models)]) == 0
+    rows = (tmp_path / "a" / "per_sequence.csv").read_text().splitlines()
+    auc = float(next(r for r in rows if r.startswith("nanotrack,")).split(",")[3])
+    assert auc > 0.5  # a real-trained tracker on a real aerial car
+    assert main(args) == 2  # no folder given: a usage error
+    assert main([*args, "--nanotrack-dir", str(tmp_path)]) == 2  # no graphs there
