@@ -6,6 +6,7 @@ import argparse
 import asyncio
 import json
 import logging
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +49,20 @@ def register(subparsers: Any) -> None:
     p.set_defaults(handler=_run)
 
 
+def _user_problem(exc: BaseException) -> str | None:
+    """The one-line message for an error a user can fix (no autopilot, an unhealthy one,
+    a missing file or weights, a refused arm), or None for a bug (keep the traceback)."""
+    from follow.flight_link import FlightLinkError
+    from sim.scenario import ScenarioError
+    from tracker.errors import TrackerError
+
+    if isinstance(exc, BaseExceptionGroup) and len(exc.exceptions) == 1:
+        return _user_problem(exc.exceptions[0])
+    if isinstance(exc, (FlightLinkError, ScenarioError, TrackerError, FileNotFoundError)):
+        return str(exc)
+    return None
+
+
 def _run(args: argparse.Namespace) -> int:
     from follow.app.runtime import AppOptions, FollowApp
     from follow.config import load_config_or_exit
@@ -65,7 +80,14 @@ def _run(args: argparse.Namespace) -> int:
         status_line=not args.no_status,
         write_video=not args.no_video,
     )
-    summary = asyncio.run(FollowApp(config, options).run())
+    try:
+        summary = asyncio.run(FollowApp(config, options).run())
+    except BaseException as exc:  # a clean line and status 2 for what a user can fix
+        problem = _user_problem(exc)
+        if problem is None:
+            raise
+        print(f"follow run: {problem}", file=sys.stderr)
+        return 2
     print()
     keys = (
         "state_durations_s", "track_losses", "distance_error_rms_m",

@@ -78,7 +78,21 @@ def _result_name(exc: BaseException) -> str:
 
 def _ready_to_fly(t: Telemetry) -> bool:
     """The health gate: MAVSDK's health checks hold and a position and home have arrived."""
-    return t.health_ok and t.home_valid and t.t_position_s > 0.0 and t.t_attitude_s > 0.0
+    return not _missing_for_flight(t)
+
+
+def _missing_for_flight(t: Telemetry) -> list[str]:
+    """What the health gate still waits for, in words."""
+    missing = []
+    if not t.health_ok:
+        missing.append("sensor and position health (MAVSDK health checks)")
+    if not t.home_valid:
+        missing.append("home position")
+    if t.t_position_s <= 0.0:
+        missing.append("local position")
+    if t.t_attitude_s <= 0.0:
+        missing.append("attitude")
+    return missing
 
 
 class MavsdkFlightLink:
@@ -202,10 +216,11 @@ class MavsdkFlightLink:
             await self.close()
             raise
         if not healthy:
+            missing = ", ".join(_missing_for_flight(self.telemetry()))
             await self.close()
             raise FlightLinkHealthError(
-                f"autopilot on {cfg.url} not healthy (position, home) "
-                f"within {cfg.health_timeout_s:g} s"
+                f"autopilot on {cfg.url} not ready to fly within {cfg.health_timeout_s:g} s: "
+                f"no {missing}"
             )
 
     async def close(self) -> None:

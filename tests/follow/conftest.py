@@ -1,4 +1,8 @@
-"""Fixtures for the app's tests: a real mosquitto broker on a free loopback port."""
+"""Fixtures for the app's tests: a real mosquitto broker on a free loopback port.
+
+A missing broker fails the test that needs it, with the command that installs it: the
+safety tests with an MQTT operator must never be skipped into a green run.
+"""
 
 from __future__ import annotations
 
@@ -17,11 +21,17 @@ from tests.follow.mosquitto import (
 )
 
 
+_MISSING_BROKER = (
+    "mosquitto is not installed: this test needs a real broker. Install it with "
+    "`apt-get update && apt-get install -y mosquitto` (as .ci/run does), then run the tests again."
+)
+
+
 @pytest.fixture
 def mosquitto(tmp_path: Path) -> Iterator[MosquittoBroker]:
     """An anonymous mosquitto on its own port, stopped after the test."""
     if not mosquitto_available():
-        pytest.skip("mosquitto is not installed")
+        pytest.fail(_MISSING_BROKER, pytrace=False)
     with MosquittoBroker(tmp_path / "mosquitto") as broker:
         yield broker
 
@@ -30,7 +40,7 @@ def mosquitto(tmp_path: Path) -> Iterator[MosquittoBroker]:
 def mosquitto_factory(tmp_path: Path) -> Iterator[Callable[..., MosquittoBroker]]:
     """Start brokers with custom options (users, TLS); all are stopped after the test."""
     if not mosquitto_available():
-        pytest.skip("mosquitto is not installed")
+        pytest.fail(_MISSING_BROKER, pytrace=False)
     brokers: list[MosquittoBroker] = []
 
     def start(**options: Any) -> MosquittoBroker:
@@ -48,5 +58,9 @@ def mosquitto_factory(tmp_path: Path) -> Iterator[Callable[..., MosquittoBroker]
 def test_pki(tmp_path_factory: pytest.TempPathFactory) -> TlsFiles:
     """A CA with server and client certificates, made once per test session."""
     if not have_tls_tools():
-        pytest.skip("openssl or mosquitto_passwd missing")
+        pytest.fail(
+            "openssl or mosquitto_passwd missing: install them with "
+            "`apt-get install -y openssl mosquitto` (as .ci/run does)",
+            pytrace=False,
+        )
     return make_test_pki(tmp_path_factory.mktemp("pki"))

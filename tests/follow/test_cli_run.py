@@ -66,3 +66,17 @@ def test_follow_run_bad_override_exits_2() -> None:
     proc = _follow("run", "--set", "controller.no_such_gain=3", timeout_s=60)
     assert proc.returncode == 2
     assert "controller.no_such_gain" in proc.stderr
+
+
+def test_follow_run_without_an_autopilot_exits_2_in_one_line() -> None:
+    port = free_udp_port()
+    proc = _follow(
+        "run", "--duration", "5", "--no-video", "--no-status",
+        "--set", "sim.run_vehicle=false", "--set", f"flight.url=udpin://127.0.0.1:{port}",
+        "--set", "flight.connect_timeout_s=1", "--set", "flight.connect_retries=0",
+        timeout_s=120,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.startswith("follow run:")]
+    assert len(lines) == 1 and "no autopilot on" in lines[0], proc.stderr[-2000:]

@@ -162,3 +162,16 @@ def test_bad_url_is_a_connect_error() -> None:
     asyncio.run(scenario())
     assert link.connect_attempts == 1
     assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1
+
+
+def test_health_gate_names_what_is_missing() -> None:
+    from follow.flight_link.mavsdk_link import _missing_for_flight
+    from follow.types import Telemetry
+
+    t = Telemetry(health_ok=False, home_valid=True, t_position_s=5.0, t_attitude_s=0.0)
+    assert _missing_for_flight(t) == [
+        "sensor and position health (MAVSDK health checks)",
+        "attitude",
+    ]
+    ready = Telemetry(health_ok=True, home_valid=True, t_position_s=1.0, t_attitude_s=1.0)
+    assert _missing_for_flight(ready) == []
