@@ -18,6 +18,7 @@ from typing import Annotated, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from follow.data_files import data_root
 from follow.geometry import CameraIntrinsics, CameraModel, CameraMount
 
 __all__ = [
@@ -42,7 +43,7 @@ __all__ = [
     "resolve_scenario_path",
 ]
 
-SCENARIO_DIR = Path(__file__).resolve().parents[1] / "configs" / "scenarios"
+SCENARIO_DIR = data_root() / "configs" / "scenarios"
 """Where the shipped scenario files live."""
 
 MAX_TARGET_SPEED_M_S = 15.0

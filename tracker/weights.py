@@ -5,14 +5,17 @@ tracker``, ``follow replay``, the app's ``tracker.weights``) uses :func:`resolve
 so an omitted ``--weights`` means the shipped checkpoint, never random weights. Random
 weights (valid anchors, tracking nothing) need the explicit word ``random``.
 
-The file is ``weights/siamapn-sim.pt`` of the checkout (beside the ``tracker`` package).
-A missing file is a :class:`WeightsNotFoundError` that names the path and the way out,
-never a silent fallback.
+The file is ``weights/siamapn-sim.pt`` of the checkout (beside the ``tracker`` package),
+or of an installed package's data files (``<prefix>/share/siamfollow/weights/``, the
+same two places as ``follow.data_files``). A missing file is a
+:class:`WeightsNotFoundError` that names the path and the way out, never a silent
+fallback.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -32,7 +35,12 @@ __all__ = [
 
 SHIPPED_WEIGHTS = "siamapn-sim.pt"
 RANDOM_WEIGHTS = "random"
-_WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
+_CHECKOUT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights"
+_WEIGHTS_DIR = (
+    _CHECKOUT_WEIGHTS
+    if (_CHECKOUT_WEIGHTS / "siamapn-sim.pt").is_file()
+    else Path(sys.prefix) / "share" / "siamfollow" / "weights"
+)
 
 
 class WeightsNotFoundError(CheckpointError):
@@ -40,7 +48,7 @@ class WeightsNotFoundError(CheckpointError):
 
 
 def shipped_weights_path() -> Path:
-    """Where the shipped checkpoint lives (``weights/siamapn-sim.pt`` of the checkout)."""
+    """Where the shipped checkpoint lives (``weights/siamapn-sim.pt``; see the module doc)."""
     return _WEIGHTS_DIR / SHIPPED_WEIGHTS
 
 

@@ -2,7 +2,8 @@
 
 Rules (docs/control.md repeats them for users):
 
-- ``load_config(None)`` loads ``configs/sim.yaml`` of this checkout, or the built-in
+- ``load_config(None)`` loads ``configs/sim.yaml`` of this checkout (or of the installed
+  package's data files, ``follow.data_files``), or the built-in
   defaults (which fly the sim) where that file is missing.
 - An override is ``dotted.key=value``; the value is parsed as YAML (``3``, ``true``,
   ``null``, ``[a, b]``, ``"text"``) and replaces that key.
@@ -31,6 +32,7 @@ from pydantic import BaseModel, ValidationError
 
 from follow.config.app import AppConfig
 from follow.config.errors import ConfigError, ConfigIssue
+from follow.data_files import data_root
 
 __all__ = [
     "DEFAULT_CONFIG_PATH",
@@ -43,7 +45,7 @@ __all__ = [
     "with_value",
 ]
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
+REPO_ROOT = data_root()  # the checkout, or the installed share/siamfollow
 DEFAULT_CONFIG_PATH = REPO_ROOT / "configs" / "sim.yaml"
 OVERRIDE_ORIGIN = "--set"
 
