@@ -1,21 +1,52 @@
 """What the app shows the operator: the published state, the preview JPEG and the live
-status line."""
+status line.
+
+Each function takes the narrow inputs it needs (the supervisor's snapshot, the shared
+``LiveState``, an :class:`OperatorView`), never the app itself.
+"""
 
 from __future__ import annotations
 
 import asyncio
+import logging
 import sys
-from typing import TYPE_CHECKING, Any
+from collections.abc import Sequence
+from typing import Any, Protocol, TextIO
 
 import cv2
 
+from follow.app.live import LiveState
 from follow.app.report import annotate_frame
-from follow.types import Frame
+from follow.app.tracking import TrackingStats
+from follow.config import MqttConfig
+from follow.types import FollowState, Frame
 
-if TYPE_CHECKING:
-    from follow.app.runtime import FollowApp
+__all__ = [
+    "OperatorView",
+    "fmt",
+    "preview_jpeg",
+    "preview_loop",
+    "state_dict",
+    "status_loop",
+    "status_text",
+]
 
-__all__ = ["fmt", "preview_jpeg", "preview_loop", "state_dict", "status_loop"]
+_log = logging.getLogger(__name__)
+
+
+class OperatorView(Protocol):
+    """What the preview and status loops read (``FollowApp`` provides it)."""
+
+    live: LiveState
+
+    @property
+    def state(self) -> FollowState: ...
+
+    def world_time_s(self) -> float: ...
+
+    def state_dict(self) -> dict[str, Any]: ...
+
+    def latest_frame(self) -> Frame | None: ...
 
 
 def fmt(value: float | None, spec: str) -> str:
@@ -23,14 +54,20 @@ def fmt(value: float | None, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
 
-def state_dict(app: FollowApp) -> dict[str, Any]:
-    """The published state: follow state, box, score, fps, latency, command, telemetry."""
-    tel, live = app.live.telemetry, app.live
-    stats = app.worker.stats() if app.worker else None
+def state_dict(
+    snapshot: dict[str, object],
+    live: LiveState,
+    stats: TrackingStats | None,
+    faults: Sequence[str],
+    fault_count: int,
+) -> dict[str, Any]:
+    """The published state: follow state, box, score, fps, latency, command, telemetry,
+    and the newest faults."""
+    tel = live.telemetry
     track = live.track
     cmd = live.command
     return {
-        **app.supervisor.snapshot(app.clock()),
+        **snapshot,
         "box_xywh_px": list(track.box_xywh) if track else None,
         "score": track.score if track else None,
         "lost": track.lost if track else None,
@@ -43,8 +80,8 @@ def state_dict(app: FollowApp) -> dict[str, Any]:
             "yaw_rate_deg_s": cmd.yaw_rate_deg_s,
         },
         "sending_setpoints": live.sending,
-        "faults": list(app.faults)[-5:],
-        "fault_count": app.fault_count,
+        "faults": list(faults)[-5:],
+        "fault_count": fault_count,
         "range_m": live.estimate.range_m if live.estimate else None,
         "telemetry": {
             "connected": tel.connected,
@@ -60,44 +97,78 @@ def state_dict(app: FollowApp) -> dict[str, Any]:
     }
 
 
-async def preview_loop(app: FollowApp) -> None:
+async def preview_loop(view: OperatorView, mqtt: Any, config: MqttConfig) -> None:
+    """Publish the annotated newest frame at ``config.preview_hz`` while the broker is up."""
     while True:
-        await asyncio.sleep(1.0 / max(0.1, app.config.mqtt.preview_hz))
-        frame = app.pump.latest if app.pump else None
-        if frame is None or not app.mqtt.connected:
+        await asyncio.sleep(1.0 / max(0.1, config.preview_hz))
+        frame = view.latest_frame()
+        if frame is None or not mqtt.connected:
             continue
-        jpeg = await asyncio.to_thread(preview_jpeg, app, frame)
+        jpeg = await asyncio.to_thread(preview_jpeg, view, frame, config)
         if jpeg is not None:
-            await app.mqtt.publish_preview(
-                jpeg, app.mqtt.frame_ts_of(frame.t_capture_s), frame.width_px, frame.height_px
+            await mqtt.publish_preview(
+                jpeg, mqtt.frame_ts_of(frame.t_capture_s), frame.width_px, frame.height_px
             )
 
 
-def preview_jpeg(app: FollowApp, frame: Frame) -> bytes | None:
-    track = app.live.track
+def preview_jpeg(view: OperatorView, frame: Frame, config: MqttConfig) -> bytes | None:
+    """The frame annotated (box, score, state, command), resized and JPEG-encoded."""
+    track = view.live.track
     img = annotate_frame(
-        frame.image_bgr, app.state, track.box_xywh if track else None,
-        track.score if track else None, app.live.command, app.world_time_s(),
+        frame.image_bgr, view.state, track.box_xywh if track else None,
+        track.score if track else None, view.live.command, view.world_time_s(),
     )  # fmt: skip
-    mqtt = app.config.mqtt
-    width = min(mqtt.preview_width_px, frame.width_px)
+    width = min(config.preview_width_px, frame.width_px)
     img = cv2.resize(img, (width, max(1, round(width * frame.height_px / frame.width_px))))
-    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, mqtt.preview_jpeg_quality])
+    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, config.preview_jpeg_quality])
     return buf.tobytes() if ok else None
 
 
-async def status_loop(app: FollowApp) -> None:
-    while True:
-        await asyncio.sleep(0.5)
-        s = state_dict(app)
-        tel = s["telemetry"]
-        line = (
-            f"\r[{app.world_time_s():6.1f}s] {s['state']:<9} "
-            f"mode {tel['flight_mode']:<9} h {tel['height_m']:5.1f} m  "
-            f"range {fmt(s['range_m'], '5.1f')} m  score {fmt(s['score'], '4.2f')}  "
-            f"trk {fmt(s['tracker_fps'], '4.1f')} fps  "
-            f"cmd fwd {s['command']['forward_m_s']:+4.1f} "
-            f"yaw {s['command']['yaw_rate_deg_s']:+5.1f}"
-        )
-        sys.stderr.write(line.ljust(110))
-        sys.stderr.flush()
+def status_text(view: OperatorView) -> str:
+    """One line: time, state, mode, height, range, score, tracker fps, command."""
+    s = view.state_dict()
+    tel = s["telemetry"]
+    return (
+        f"[{view.world_time_s():6.1f}s] {s['state']:<9} "
+        f"mode {tel['flight_mode']:<9} h {tel['height_m']:5.1f} m  "
+        f"range {fmt(s['range_m'], '5.1f')} m  score {fmt(s['score'], '4.2f')}  "
+        f"trk {fmt(s['tracker_fps'], '4.1f')} fps  "
+        f"cmd fwd {s['command']['forward_m_s']:+4.1f} "
+        f"yaw {s['command']['yaw_rate_deg_s']:+5.1f}"
+    )
+
+
+class _ClearStatusLine(logging.Filter):
+    """Clears the terminal's status line before a log line is written over it."""
+
+    def __init__(self, terminal: TextIO) -> None:
+        super().__init__()
+        self.terminal = terminal
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        self.terminal.write("\r\x1b[K")
+        return True
+
+
+async def status_loop(view: OperatorView, stream: TextIO | None = None) -> None:
+    """The live status: on a terminal, one line redrawn twice a second (log lines clear it
+    first, so they never break into it); to a file or a pipe, a log line once a second,
+    with no carriage returns."""
+    out = stream or sys.stderr
+    if not out.isatty():
+        while True:
+            await asyncio.sleep(1.0)
+            _log.info("status %s", status_text(view))
+    clearer = _ClearStatusLine(out)
+    handlers = logging.getLogger().handlers
+    for handler in handlers:
+        handler.addFilter(clearer)
+    try:
+        while True:
+            await asyncio.sleep(0.5)
+            out.write("\r" + status_text(view).ljust(110))
+            out.flush()
+    finally:
+        for handler in handlers:
+            handler.removeFilter(clearer)
+        out.write("\n")

@@ -22,19 +22,18 @@ import collections
 import contextlib
 import gc
 import logging
-import math
 import signal
-import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from follow import actions as act
 from follow.app import commands, publishing, summary
-from follow.app.backends import build_frame_tracker
+from follow.app.backends import build_frame_tracker, weights_identity
 from follow.app.frames import FramePump
+from follow.app.live import LiveState
 from follow.app.metrics import RunMetrics
 from follow.app.report import (
     AnnotatedVideoWriter,
@@ -42,7 +41,7 @@ from follow.app.report import (
 )
 from follow.app.tracking import TrackingWorker, TrackUpdate
 from follow.app.watchdog import Watchdog
-from follow.config import AppConfig, ConfigError
+from follow.config import AppConfig, ConfigError, config_digest
 from follow.controller import FollowController
 from follow.deadman import DeadManSwitch
 from follow.estimator import TargetEstimator
@@ -71,21 +70,6 @@ class AppOptions:
     install_signal_handlers: bool = True
 
 
-@dataclass
-class _Live:
-    """What the loops share (all touched on the event loop only; the watchdog thread
-    hands its outcome over with ``call_soon_threadsafe``)."""
-
-    telemetry: Telemetry = field(default_factory=Telemetry)
-    estimate: TargetEstimate | None = None
-    estimate_frame_s: float | None = None
-    track: TrackUpdate | None = None
-    raw_command: VelocityCommand = field(default_factory=VelocityCommand)
-    command: VelocityCommand = field(default_factory=VelocityCommand)
-    sending: bool = False
-    last_frame_s: float = -math.inf
-
-
 class FollowApp:
     """One follow-me process; ``await app.run()`` returns the run summary."""
 
@@ -101,7 +85,7 @@ class FollowApp:
         self.supervisor = SafetySupervisor(config.effective_safety())
         self.controller = FollowController(config.controller, config.safety)
         self.metrics = RunMetrics(follow_distance_m=config.controller.follow_distance_m)
-        self.live = _Live()
+        self.live = LiveState()
         self.stop_event = asyncio.Event()
         self.ready = asyncio.Event()
         self.vehicle: Any = None  # sim.autopilot.SimVehicle when run in-process
@@ -123,7 +107,7 @@ class FollowApp:
         self._stop_reason = ""
         self._block_next_tick_s = 0.0
         self._event_loop: asyncio.AbstractEventLoop | None = None
-        self._last_truth_frame: int | None = None
+        self.sampler = summary.TrajectorySampler(self.metrics)
         self.faults: collections.deque[str] = collections.deque(maxlen=_MAX_FAULTS)
         self.fault_count = 0
         self._policy_tasks: set[asyncio.Task[Any]] = set()
@@ -173,7 +157,10 @@ class FollowApp:
                     if self.mqtt is not None:
                         tg.create_task(commands.command_loop(self), name="commands")
                         tg.create_task(self.mqtt.run_state_publisher(self.state_dict))
-                        tg.create_task(publishing.preview_loop(self), name="preview")
+                        tg.create_task(
+                            publishing.preview_loop(self, self.mqtt, self.config.mqtt),
+                            name="preview",
+                        )
                     if self.options.status_line:
                         tg.create_task(publishing.status_loop(self), name="status")
                     if self.config.sim.select_target and not self.options.wait_select:
@@ -228,6 +215,7 @@ class FollowApp:
         self.estimator = TargetEstimator(camera, cfg.effective_estimator())
         await source_ready
         truth_of = getattr(self.source, "truth_for", None)
+        self.sampler.truth_of = truth_of
         fps = float(getattr(self.source, "fps", 30.0) or 30.0)
         tracker = await asyncio.to_thread(build_frame_tracker, cfg.tracker, truth_of, fps)
         self.worker = TrackingWorker(tracker, clock=self.clock)
@@ -429,7 +417,8 @@ class FollowApp:
         if self.recorder is not None:
             self.recorder.record_telemetry(tel, t_s=now)
             self._record_tick(now, dt_s, tel, consumed, estimate, frame)
-        summary.sample_tick(self, now, tel, frame)
+        estimated = live.estimate.range_m if live.estimate else None
+        self.sampler.sample(now - self._start_s, self.state, tel, frame, estimated)
         self._drain_transitions()
 
     async def _execute(self, actions: list[act.Action]) -> None:
@@ -602,7 +591,17 @@ class FollowApp:
 
     def state_dict(self) -> dict[str, Any]:
         """The published state (see ``follow.app.publishing.state_dict``)."""
-        return publishing.state_dict(self)
+        return publishing.state_dict(
+            self.supervisor.snapshot(self.clock()),
+            self.live,
+            self.worker.stats() if self.worker else None,
+            self.faults,
+            self.fault_count,
+        )
+
+    def latest_frame(self) -> Frame | None:
+        """The newest camera frame (None before the first)."""
+        return self.pump.latest if self.pump else None
 
     async def _stopper(self) -> None:
         duration = self.options.duration_s
@@ -671,8 +670,6 @@ class FollowApp:
             self.metrics.on_state(tr.t_s - self._start_s, tr.to_state)
             if self.recorder is not None:
                 self.recorder.record_transition(tr.from_state, tr.to_state, tr.reason, tr.t_s)
-            if self.options.status_line:
-                sys.stderr.write("\n")
             _log.info("state %s -> %s (%s)", tr.from_state.value, tr.to_state.value, tr.reason)
 
     def _fault(self, where: str, detail: str) -> None:
@@ -685,7 +682,34 @@ class FollowApp:
 
     def _finish(self) -> dict[str, Any]:
         """Reduce the run to its summary and write the outputs."""
-        return summary.finish_summary(self)
+        end = self.clock() - self._start_s
+        stats = self.worker.stats() if self.worker else None
+        facts = {
+            "duration_s": round(end, 2),
+            "stop_reason": self._stop_reason,
+            "config_digest": config_digest(self.config),
+            "config_version": self.config.version,
+            "tracker": weights_identity(self.config.tracker),
+            "tracker_fps": stats.fps if stats else None,
+            "tracker_infer_ms_p50": stats.infer_ms_p50 if stats else None,
+            "frames_pumped": self.pump.frames if self.pump else 0,
+            "frames_skipped_by_tracker": stats.frames_skipped if stats else 0,
+            "watchdog_trips": self.deadman.trips,
+            "faults": list(self.faults),
+            "fault_count": self.fault_count,
+            "transitions": [
+                {
+                    "t_s": round(tr.t_s - self._start_s, 3),
+                    "from": tr.from_state.value,
+                    "to": tr.to_state.value,
+                    "reason": tr.reason,
+                }
+                for tr in self.supervisor.transitions
+            ],
+        }
+        if self.recorder is not None:
+            facts["recording"] = str(self.recorder.flight_dir)
+        return summary.finish_summary(self.metrics, end, facts, self.options.out_dir)
 
 
 async def _close_when_started(started: asyncio.Future[Any], source: FrameSource) -> None:
