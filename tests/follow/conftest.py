@@ -20,7 +20,6 @@ from tests.follow.mosquitto import (
     mosquitto_available,
 )
 
-
 _MISSING_BROKER = (
     "mosquitto is not installed: this test needs a real broker. Install it with "
     "`apt-get update && apt-get install -y mosquitto` (as .ci/run does), then run the tests again."
