@@ -54,6 +54,11 @@ def _add_connection_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--tls-cert", metavar="FILE", help="client certificate")
     g.add_argument("--tls-key", metavar="FILE", help="client private key")
     g.add_argument(
+        "--key-file",
+        metavar="FILE",
+        help="sign commands with this HMAC key (the vehicle's mqtt.command_key_file)",
+    )
+    g.add_argument(
         "--timeout", type=float, default=5.0, metavar="S", help="wait this long (default 5 s)"
     )
 
@@ -115,6 +120,14 @@ def _settings(args: argparse.Namespace) -> Any:
         )
         if value is not None
     }
+    if getattr(args, "key_file", None) is not None:
+        from follow.mqtt.signing import KeyFileError, read_key_file
+
+        try:
+            changes["command_key"] = read_key_file(args.key_file)
+        except KeyFileError as exc:
+            print(f"follow: --key-file: {exc}", file=sys.stderr)
+            raise SystemExit(EXIT_USAGE) from exc
     try:
         return replace(settings, **changes)
     except ValueError as exc:

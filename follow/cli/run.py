@@ -53,12 +53,14 @@ def _user_problem(exc: BaseException) -> str | None:
     """The one-line message for an error a user can fix (no autopilot, an unhealthy one,
     a missing file or weights, a refused arm), or None for a bug (keep the traceback)."""
     from follow.flight_link import FlightLinkError
+    from follow.mqtt import MqttLinkError
     from sim.scenario import ScenarioError
     from tracker.errors import TrackerError
 
     if isinstance(exc, BaseExceptionGroup) and len(exc.exceptions) == 1:
         return _user_problem(exc.exceptions[0])
-    if isinstance(exc, (FlightLinkError, ScenarioError, TrackerError, FileNotFoundError)):
+    user_errors = (FlightLinkError, MqttLinkError, ScenarioError, TrackerError, FileNotFoundError)
+    if isinstance(exc, user_errors):
         return str(exc)
     return None
 

@@ -85,6 +85,20 @@ class MqttConfig(Section):
         description="Commands whose frame_ts is older are rejected (s).",
     )
 
+    command_key_file: Path | None = Field(
+        default=None,
+        description="File holding the shared HMAC-SHA256 key (at least 32 bytes): when set, "
+        "every command must be signed (docs/mqtt.md); relative: against the config file's "
+        "folder.",
+    )
+    command_max_age_s: float = Field(
+        default=5.0,
+        gt=0.0,
+        le=300.0,
+        description="A signed command whose timestamp is further than this from now is "
+        "refused (s); nonces are remembered for twice as long.",
+    )
+
     @model_validator(mode="after")
     def _ordered(self) -> MqttConfig:
         if self.reconnect_max_s < self.reconnect_min_s:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 from typing import Any
@@ -69,6 +70,9 @@ class CommandErrorKind(str, Enum):
     STALE = "stale"
     FROM_FUTURE = "from_future"
     REJECTED_PARAM = "rejected_param"
+    UNSIGNED = "unsigned"
+    BAD_SIGNATURE = "bad_signature"
+    REPLAYED = "replayed"
 
 
 @dataclass(frozen=True)
@@ -169,7 +173,7 @@ class SetCommand:
 
 Command = SelectCommand | CancelCommand | EngageCommand | DisengageCommand | SetCommand
 
-_COMMON_FIELDS = frozenset({"v", "request_id"})
+_COMMON_FIELDS = frozenset({"v", "request_id", "auth"})  # auth: follow.mqtt.signing
 _SELECT_TARGET_FIELDS = ("box_px", "box_norm", "point_px", "point_norm")
 _ALLOWED_FIELDS: dict[str, frozenset[str]] = {
     "select": _COMMON_FIELDS | frozenset(_SELECT_TARGET_FIELDS) | {"frame_ts"},
@@ -198,12 +202,17 @@ def parse_command(
     max_payload_bytes: int = DEFAULT_MAX_PAYLOAD_BYTES,
     stale_command_s: float = DEFAULT_STALE_COMMAND_S,
     frame_size_px: tuple[int, int] | None = None,
+    authenticate: Callable[[dict[str, Any]], tuple[str, str] | None] | None = None,
 ) -> Command | CommandError:
     """Validate one command message; return the command or the reason it was refused.
 
     ``topic_suffix`` is the part after ``<prefix>/<vehicle_id>/cmd/`` (``select``, ...).
     ``now_s`` is the receive time on the clock that ``frame_ts`` uses. Where
     ``frame_size_px`` (width, height) is given, pixel boxes and points must lie in it.
+    ``authenticate`` (``follow.mqtt.signing.CommandVerifier.check`` bound to the topic)
+    judges the signature of a well-formed command before its fields are read; it returns
+    None or ``(kind, reason)`` with kind ``unsigned``, ``bad_signature``, ``stale`` or
+    ``replayed``.
     """
     command = topic_suffix if topic_suffix in _ALLOWED_FIELDS else None
     body, refusal = _decode(payload, max_payload_bytes)
@@ -239,6 +248,10 @@ def parse_command(
                 CommandErrorKind.UNKNOWN_FIELD,
                 f"unknown field(s) {', '.join(map(repr, unknown))} for {command}",
             )
+        if authenticate is not None:
+            auth_refusal = authenticate(body)
+            if auth_refusal is not None:
+                raise _Refused(CommandErrorKind(auth_refusal[0]), auth_refusal[1])
         return _build(command, body, request_id, now_s, stale_command_s, frame_size_px)
     except _Refused as refused:
         return CommandError(refused.kind, refused.reason, command, request_id)

@@ -40,6 +40,7 @@ from follow.mqtt.payloads import (
     state_payload,
 )
 from follow.mqtt.settings import MqttSettings, backoff_delay_s
+from follow.mqtt.signing import CommandVerifier
 from follow.mqtt.topics import Topics
 
 if TYPE_CHECKING:
@@ -99,6 +100,10 @@ class MqttLink:
         self._task: asyncio.Task[None] | None = None
         self._last_preview_s = -float("inf")
         self._last_state: bytes | None = None
+        key = settings.command_key
+        self._verifier = (
+            CommandVerifier(key, settings.command_max_age_s) if key is not None else None
+        )
 
     @classmethod
     def from_config(cls, config: MqttConfig, vehicle_id: str, **kwargs: Any) -> MqttLink:
@@ -308,14 +313,17 @@ class MqttLink:
         if message.retain and not payload:
             return  # an operator clearing a retained command: nothing to answer
         frame_size = self._frame_size_px() if self._frame_size_px is not None else None
+        now_s = self._clock_s()
+        verifier, topic = self._verifier, str(message.topic)
         result = parse_command(
             suffix,
             payload,
             bool(message.retain),
-            self._clock_s(),
+            now_s,
             max_payload_bytes=self.settings.max_payload_bytes,
             stale_command_s=self.settings.stale_command_s,
             frame_size_px=frame_size,
+            authenticate=None if verifier is None else lambda b: verifier.check(topic, b, now_s),
         )
         if isinstance(result, SetCommand) and self._validate_set is not None:
             try:

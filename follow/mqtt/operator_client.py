@@ -9,6 +9,7 @@ import asyncio
 import contextlib
 import json
 import socket
+import time
 import uuid
 from typing import Any
 
@@ -17,6 +18,7 @@ import aiomqtt
 from follow.mqtt.commands import SCHEMA_VERSION
 from follow.mqtt.errors import MqttLinkError
 from follow.mqtt.settings import MqttSettings
+from follow.mqtt.signing import sign_body
 from follow.mqtt.topics import Topics
 
 __all__ = ["new_request_id", "read_status", "send_command"]
@@ -59,7 +61,9 @@ async def send_command(
     """
     topics = Topics(settings.prefix, settings.vehicle_id)
     rid = request_id or new_request_id()
-    body = {"v": SCHEMA_VERSION, "request_id": rid, **fields}
+    body: dict[str, Any] = {"v": SCHEMA_VERSION, "request_id": rid, **fields}
+    if settings.command_key is not None:  # the vehicle requires signed commands
+        body = sign_body(body, topics.command(command), settings.command_key, time.time())
     try:
         async with _client(settings, timeout_s) as client:
             await client.subscribe(topics.reply, qos=1)

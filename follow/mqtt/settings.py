@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import os
 import random
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from follow.mqtt.commands import DEFAULT_MAX_PAYLOAD_BYTES, DEFAULT_STALE_COMMAND_S
 from follow.mqtt.errors import MqttLinkError
+from follow.mqtt.signing import KeyFileError, read_key_file
 
 if TYPE_CHECKING:
     from follow.config import MqttConfig
@@ -45,6 +46,8 @@ class MqttSettings:
     backoff_jitter: float = 0.5
     max_payload_bytes: int = DEFAULT_MAX_PAYLOAD_BYTES
     stale_command_s: float = DEFAULT_STALE_COMMAND_S
+    command_key: bytes | None = field(default=None, repr=False)  # signed commands when set
+    command_max_age_s: float = 5.0
     preview_hz: float = 1.0
     state_hz: float = 2.0
 
@@ -104,9 +107,21 @@ class MqttSettings:
             backoff_max_s=config.reconnect_max_s,
             max_payload_bytes=config.max_payload_bytes,
             stale_command_s=config.stale_command_s,
+            command_key=_command_key(config),
+            command_max_age_s=config.command_max_age_s,
             preview_hz=config.preview_hz,
             state_hz=config.state_hz,
         )
+
+
+def _command_key(config: MqttConfig) -> bytes | None:
+    """The signing key of ``mqtt.command_key_file``; a bad file is an ``MqttLinkError``."""
+    if config.command_key_file is None:
+        return None
+    try:
+        return read_key_file(config.command_key_file)
+    except KeyFileError as exc:
+        raise MqttLinkError(f"mqtt.command_key_file: {exc}") from exc
 
 
 def backoff_delay_s(settings: MqttSettings, attempt: int, rng: random.Random) -> float:

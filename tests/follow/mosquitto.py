@@ -114,6 +114,7 @@ class MosquittoBroker:
         tls: TlsFiles | None = None,
         require_client_cert: bool = False,
         port: int | None = None,
+        shipped_conf: Path | None = None,
     ) -> None:
         self.workdir = workdir
         self.workdir.mkdir(parents=True, exist_ok=True)
@@ -121,10 +122,47 @@ class MosquittoBroker:
         self.users = users
         self.tls = tls
         self.require_client_cert = require_client_cert
+        self.shipped_conf = shipped_conf
         self.log_path = workdir / "mosquitto.log"
         self.conf_path = workdir / "mosquitto.conf"
         self._proc: subprocess.Popen[bytes] | None = None
         self._write_config()
+
+    def _passwd_file(self) -> Path:
+        passwd = self.workdir / "passwd"
+        passwd.write_text("")
+        for user, password in (self.users or {}).items():
+            subprocess.run(
+                ["mosquitto_passwd", "-b", str(passwd), user, password],
+                check=True,
+                capture_output=True,
+                timeout=30,
+            )
+        return passwd
+
+    def _shipped_lines(self, conf: Path) -> list[str]:
+        """A shipped config (configs/mosquitto/) as a user would install it, with this
+        test's port, password file, the ACL beside the config, and the test's TLS files."""
+        paths = {"password_file": self._passwd_file(), "acl_file": conf.parent / "siamfollow.acl"}
+        if self.tls is not None:
+            paths |= {
+                "cafile": self.tls.ca,
+                "certfile": self.tls.server_cert,
+                "keyfile": self.tls.server_key,
+            }
+        out = []
+        for raw in conf.read_text().splitlines():
+            line = raw.split("#", 1)[0].strip()
+            if not line:
+                continue
+            key = line.split()[0]
+            if key == "listener":
+                out.append(f"listener {self.port} 127.0.0.1")
+            elif key in paths:
+                out.append(f"{key} {paths[key]}")
+            else:
+                out.append(line)
+        return out
 
     def _write_config(self) -> None:
         lines = [
@@ -139,17 +177,12 @@ class MosquittoBroker:
             "log_type warning",
             "log_type notice",
         ]
+        if self.shipped_conf is not None:  # its own listener replaces the test's
+            shipped = self._shipped_lines(self.shipped_conf)
+            self.conf_path.write_text("\n".join(shipped + lines[1:]) + "\n")
+            return
         if self.users:
-            passwd = self.workdir / "passwd"
-            passwd.write_text("")
-            for user, password in self.users.items():
-                subprocess.run(
-                    ["mosquitto_passwd", "-b", str(passwd), user, password],
-                    check=True,
-                    capture_output=True,
-                    timeout=30,
-                )
-            lines += ["allow_anonymous false", f"password_file {passwd}"]
+            lines += ["allow_anonymous false", f"password_file {self._passwd_file()}"]
         else:
             lines.append("allow_anonymous true")
         if self.tls is not None:
