@@ -95,6 +95,8 @@ class FollowController:
             pid.integral_limit = axis.integral_limit_frac * limit
             pid.deadband = deadband
             pid.d_filter_tau_s = axis.d_filter_tau_s
+            band = axis.integral_band
+            pid.integral_band = math.inf if band is None else band
         self._slew["forward"].max_rate = c.forward.max_accel_m_s2
         self._slew["right"].max_rate = c.right_max_accel_m_s2
         self._slew["down"].max_rate = c.vertical.max_accel_m_s2

@@ -31,10 +31,14 @@ class PidTerms:
 class Pid:
     """PID with a continuous deadband, conditional integration and a filtered D term.
 
-    - Deadband: errors inside ``deadband`` count as zero and larger ones shrink by it, so
-      the output has no step at the band's edge.
+    - Deadband: for P and D, errors inside ``deadband`` count as zero and larger ones
+      shrink by it, so the output has no step at the band's edge; the integral sees the
+      raw error, so no steady offset is left inside the band.
     - Anti-windup: the integral is bounded to ``integral_limit`` and stops growing while
-      the output is saturated in the direction the error pushes.
+      the output is saturated in the direction the error pushes, and (integral
+      separation) while the error is larger than ``integral_band``: a large transient,
+      such as closing in after engage, must not wind up an integral that then pushes
+      past the setpoint for tens of seconds.
     - Derivative on the measurement (no kick when the setpoint changes), low-passed with
       time constant ``d_filter_tau_s``.
     """
@@ -48,8 +52,10 @@ class Pid:
         integral_limit: float,
         deadband: float = 0.0,
         d_filter_tau_s: float = 0.0,
+        integral_band: float = math.inf,
     ) -> None:
         self.kp, self.ki, self.kd = kp, ki, kd
+        self.integral_band = integral_band
         self.output_limit = output_limit
         self.integral_limit = integral_limit
         self.deadband = deadband
@@ -88,6 +94,8 @@ class Pid:
             return 0.0
         self._since_sample_s += dt_s
         error = measurement - setpoint
+        raw_error = error
+        in_band = abs(error) <= self.integral_band
         if abs(error) <= self.deadband:
             error = 0.0
         else:
@@ -106,9 +114,13 @@ class Pid:
         pushing_out = (unsaturated >= self.output_limit and error > 0.0) or (
             unsaturated <= -self.output_limit and error < 0.0
         )
-        if not pushing_out:
+        if in_band and not pushing_out:
+            # The raw error, not the deadbanded one: the integral removes the steady offset
+            # that the deadband alone would leave (up to the band's width).
             self._integral = clamp(
-                self._integral + self.ki * error * dt_s, -self.integral_limit, self.integral_limit
+                self._integral + self.ki * raw_error * dt_s,
+                -self.integral_limit,
+                self.integral_limit,
             )
         output = clamp(p + self._integral + d, -self.output_limit, self.output_limit)
         self.last = PidTerms(p, self._integral, d, output)

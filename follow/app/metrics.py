@@ -35,6 +35,7 @@ class TrajectorySample:
     distance_m: float | None
     centring_error_norm: float | None
     estimated_range_m: float | None = None
+    speed_m_s: float | None = None  # the vehicle's horizontal ground speed
 
 
 class DecimatedSeries(Generic[T]):
@@ -75,6 +76,8 @@ class RunMetrics:
     follow_distance_m: float
     central_fraction: float = 0.30
     max_samples: int = 20_000
+    settle_s: float = 10.0
+    settle_band_m: float = 1.0
     frames_total: int = 0
     frames_target_visible: int = 0
     frames_in_centre: int = 0
@@ -85,6 +88,15 @@ class RunMetrics:
     largest_setpoint_gap_s: float | None = None
     distance_error_sq_sum_m2: float = 0.0
     distance_error_count: int = 0
+    engaged_s: float | None = None  # the first entry into FOLLOWING
+    steady_error_sq_sum_m2: float = 0.0
+    steady_error_count: int = 0
+    steady_error_max_m: float | None = None
+    last_outside_band_s: float | None = None  # after engage, |error| > settle_band_m
+    first_sample_after_engage_s: float | None = None
+    first_inside_after_outside_s: float | None = None
+    max_speed_m_s: float | None = None
+    max_distance_to_target_m: float | None = None
     _state: FollowState | None = None
     _state_since_s: float = 0.0
     _durations_s: dict[str, float] = field(
@@ -107,6 +119,8 @@ class RunMetrics:
 
     def on_state(self, t_s: float, state: FollowState) -> None:
         """Record a state transition (for durations and loss counts)."""
+        if state == FollowState.FOLLOWING and self.engaged_s is None:
+            self.engaged_s = t_s
         if self._state is not None:
             if state == FollowState.LOST and self._state != state:
                 self.track_losses += 1
@@ -149,12 +163,47 @@ class RunMetrics:
         return math.hypot(ex, ey)
 
     def add_sample(self, sample: TrajectorySample) -> None:
-        """Record one control-tick sample."""
+        """Record one control-tick sample (``t_s`` on the clock of ``on_state``)."""
+        if sample.speed_m_s is not None:
+            self.max_speed_m_s = max(self.max_speed_m_s or 0.0, sample.speed_m_s)
+        engaged = self.engaged_s is not None and sample.t_s >= self.engaged_s
+        if engaged and sample.distance_m is not None:
+            self.max_distance_to_target_m = max(
+                self.max_distance_to_target_m or 0.0, sample.distance_m
+            )
         if sample.state == FollowState.FOLLOWING and sample.distance_m:
             error = sample.distance_m - self.follow_distance_m
             self.distance_error_sq_sum_m2 += error * error
             self.distance_error_count += 1
+            if engaged:
+                self._settling(sample.t_s, error)
         self._samples.append(sample)
+
+    def _settling(self, t_s: float, error_m: float) -> None:
+        assert self.engaged_s is not None
+        if self.first_sample_after_engage_s is None:
+            self.first_sample_after_engage_s = t_s
+        if abs(error_m) > self.settle_band_m:
+            self.last_outside_band_s = t_s
+            self.first_inside_after_outside_s = None
+        elif self.first_inside_after_outside_s is None:
+            self.first_inside_after_outside_s = t_s
+        if t_s >= self.engaged_s + self.settle_s:
+            self.steady_error_sq_sum_m2 += error_m * error_m
+            self.steady_error_count += 1
+            self.steady_error_max_m = max(self.steady_error_max_m or 0.0, abs(error_m))
+
+    @property
+    def settle_time_s(self) -> float | None:
+        """From engage to the first sample after which the error stayed within the band
+        (``settle_band_m``, 1 m) to the end; None when it never settled."""
+        if self.engaged_s is None or self.first_sample_after_engage_s is None:
+            return None
+        if self.last_outside_band_s is None:
+            return self.first_sample_after_engage_s - self.engaged_s
+        if self.first_inside_after_outside_s is None:
+            return None
+        return self.first_inside_after_outside_s - self.engaged_s
 
     def state_durations_s(self, end_s: float) -> dict[str, float]:
         """Seconds spent in each state."""
@@ -174,6 +223,16 @@ class RunMetrics:
             "state_durations_s": self.state_durations_s(end_s),
             "track_losses": self.track_losses,
             "distance_error_rms_m": math.sqrt(self.distance_error_sq_sum_m2 / n) if n else None,
+            "steady_state_distance_error_rms_m": (
+                math.sqrt(self.steady_error_sq_sum_m2 / self.steady_error_count)
+                if self.steady_error_count
+                else None
+            ),
+            "distance_error_max_m": self.steady_error_max_m,
+            "settle_s": self.settle_s,
+            "settle_time_s": self.settle_time_s,
+            "max_speed_m_s": self.max_speed_m_s,
+            "max_distance_to_target_m": self.max_distance_to_target_m,
             "frames_following": self.frames_total,
             "frames_target_visible": self.frames_target_visible,
             "target_in_central_30pct_share": self.frames_in_centre / self.frames_total

@@ -101,7 +101,10 @@ def write_summary(path: Path, summary: dict[str, object]) -> None:
 
 
 def write_trajectory_plot(
-    path: Path, samples: list[TrajectorySample], follow_distance_m: float
+    path: Path,
+    samples: list[TrajectorySample],
+    follow_distance_m: float,
+    settle_at_s: float | None = None,
 ) -> None:
     """PNG: top-down drone and target paths; distance and centring error over time."""
     import matplotlib
@@ -130,6 +133,8 @@ def write_trajectory_plot(
             et_, ev_ = zip(*est, strict=True)
             ax_dist.plot(et_, ev_, color="tab:orange", lw=0.8, label="estimated range")
         ax_dist.axhline(follow_distance_m, color="k", ls="--", lw=1, label="follow distance")
+        if settle_at_s is not None:
+            ax_dist.axvline(settle_at_s, color="tab:gray", ls="-.", lw=1, label="settled (±1 m)")
         err = [(s.t_s, s.centring_error_norm) for s in samples if s.centring_error_norm is not None]
         if err:
             et, ev = zip(*err, strict=True)

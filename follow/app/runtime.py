@@ -84,7 +84,10 @@ class FollowApp:
         self.clock = clock
         self.supervisor = SafetySupervisor(config.effective_safety())
         self.controller = FollowController(config.controller, config.safety)
-        self.metrics = RunMetrics(follow_distance_m=config.controller.follow_distance_m)
+        self.metrics = RunMetrics(
+            follow_distance_m=config.controller.follow_distance_m,
+            settle_s=config.controller.settle_s,
+        )
         self.live = LiveState()
         self.stop_event = asyncio.Event()
         self.ready = asyncio.Event()

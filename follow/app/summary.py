@@ -60,6 +60,7 @@ class TrajectorySampler:
                 distance_m=distance,
                 centring_error_norm=centring,
                 estimated_range_m=estimated_range_m,
+                speed_m_s=math.hypot(tel.vel_north_m_s, tel.vel_east_m_s),
             )
         )
 
@@ -76,7 +77,10 @@ def finish_summary(
     summary.update(run_facts)
     if out_dir is not None:
         write_summary(out_dir / "summary.json", summary)
+        settle = metrics.settle_time_s
+        engaged = metrics.engaged_s
+        settle_at = None if settle is None or engaged is None else engaged + settle
         write_trajectory_plot(
-            out_dir / "trajectory.png", metrics.samples, metrics.follow_distance_m
+            out_dir / "trajectory.png", metrics.samples, metrics.follow_distance_m, settle_at
         )
     return summary

@@ -28,6 +28,13 @@ class PidGainsConfig(Section):
         le=1.0,
         description="Integral term bounded to this share of the output limit.",
     )
+    integral_band: float | None = Field(
+        default=None,
+        gt=0.0,
+        le=1000.0,
+        description="The integral grows only while |error| is within this (the axis's "
+        "unit: m or deg); null: always (integral separation against transient windup).",
+    )
 
 
 class LinearAxisConfig(PidGainsConfig):
@@ -66,6 +73,12 @@ class ControllerConfig(Section):
     follow_height_m: float = Field(
         default=8.0, ge=1.0, le=120.0, description="Height above home to hold (m)."
     )
+    settle_s: float = Field(
+        default=10.0,
+        ge=0.0,
+        le=600.0,
+        description="The summary's steady-state figures count from this long after engage (s).",
+    )
     vertical_mode: Literal["height", "centre"] = Field(
         default="height",
         description="'height': hold follow_height_m; 'centre': climb or sink to keep the target "
@@ -98,7 +111,9 @@ class ControllerConfig(Section):
         description="Yaw rate from the bearing error.",
     )
     forward: LinearAxisConfig = Field(
-        default_factory=lambda: LinearAxisConfig(kp_per_s=0.6, ki_per_s2=0.05, kd=0.1),
+        default_factory=lambda: LinearAxisConfig(
+            kp_per_s=0.6, ki_per_s2=0.15, kd=0.1, integral_band=1.0
+        ),
         description="Forward speed from the range error.",
     )
     vertical: LinearAxisConfig = Field(

@@ -307,3 +307,38 @@ def test_slew_limiter() -> None:
     assert limiter.step(10.0, 0.1) == pytest.approx(0.2)
     assert limiter.step(math.nan, 0.1) == pytest.approx(0.0)
     assert limiter.step(5.0, 0.0) == pytest.approx(0.0)
+
+
+def _range_after_closing(config: ControllerConfig, tracking: float = 0.78) -> list[float]:
+    """A target walking away at 1.4 m/s, the drone 15 m behind at rest, a vehicle that
+    achieves ``tracking`` of the commanded speed (the sim's PX4 under-tracking) with a
+    0.3 s lag; 45 s at 30 Hz. Returns the range at each tick."""
+    from follow.types import TargetEstimate
+
+    controller = FollowController(config)
+    dt, target_n, drone_n, drone_v = 1.0 / 30.0, 15.0, 0.0, 0.0
+    ranges = []
+    for k in range(int(45 / dt)):
+        target_n += 1.4 * dt
+        estimate = TargetEstimate(
+            t_s=k * dt, box_xywh_px=(300.0, 200.0, 20.0, 50.0), score=0.9, bearing_deg=0.0,
+            elevation_deg=35.0, range_m=target_n - drone_n, range_source="ground",
+            error_x_norm=0.0, error_y_norm=0.0, target_vel_north_m_s=1.4,
+            target_vel_east_m_s=0.0, bearing_body_deg=0.0, vehicle_yaw_deg=0.0,
+        )  # fmt: skip
+        command = controller.step(estimate, dt)
+        drone_v += (tracking * command.forward_m_s - drone_v) * dt / 0.3
+        drone_n += drone_v * dt
+        ranges.append(target_n - drone_n)
+    return ranges
+
+
+def test_no_steady_range_bias_after_closing_in_on_an_under_tracking_vehicle() -> None:
+    # The range bias seen in the sim (steady state ~0.8 m short of the follow distance):
+    # the integral wound up while closing in from 15 m and integrated the deadbanded
+    # error, so it neither unwound in time nor removed the under-tracking offset.
+    ranges = _range_after_closing(ControllerConfig())
+    steady = ranges[-15 * 30 :]
+    mean_error = sum(steady) / len(steady) - 12.0
+    assert abs(mean_error) < 0.1, mean_error
+    assert min(ranges) > 12.0 - 0.6, min(ranges)  # no deep overshoot toward the target

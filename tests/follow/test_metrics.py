@@ -58,3 +58,30 @@ def test_state_durations_and_losses() -> None:
     d = m.state_durations_s(5.0)
     assert d["TRACKING"] == 1.0 and d["FOLLOWING"] == 2.5 and d["LOST"] == 1.5
     assert m.track_losses == 2
+
+
+def test_steady_state_settle_time_and_fly_away_figures() -> None:
+    m = RunMetrics(follow_distance_m=12.0, settle_s=10.0)
+    m.on_state(0.0, FollowState.TRACKING)
+    m.on_state(2.0, FollowState.FOLLOWING)  # engage at 2 s
+    for i in range(0, 301):  # 30 s at 10 Hz after engage
+        t = 2.0 + i / 10.0
+        error = 4.0 * math.exp(-(t - 2.0) / 2.0)  # closing from 16 m to 12 m
+        if 20.0 <= t < 20.5:
+            error = 1.5  # a late excursion out of the band
+        sample = TrajectorySample(t, FollowState.FOLLOWING, (0.0, 0.0), 8.0, (1.0, 1.0),
+                                  12.0 + error, 0.0, speed_m_s=3.0 + error)  # fmt: skip
+        m.add_sample(sample)
+    out = m.summary(32.0)
+    assert out["settle_time_s"] == pytest.approx(20.5 - 2.0)
+    assert out["distance_error_max_m"] == pytest.approx(1.5)
+    steady = [1.5 if 20.0 <= 2.0 + i / 10 < 20.5 else 4.0 * math.exp(-(i / 10) / 2.0)
+              for i in range(100, 301)]  # fmt: skip
+    expected = math.sqrt(sum(e * e for e in steady) / len(steady))
+    assert out["steady_state_distance_error_rms_m"] == pytest.approx(expected)
+    assert out["max_speed_m_s"] == pytest.approx(7.0)
+    assert out["max_distance_to_target_m"] == pytest.approx(16.0)
+    never = RunMetrics(follow_distance_m=12.0)
+    never.on_state(0.0, FollowState.FOLLOWING)
+    never.add_sample(TrajectorySample(1.0, FollowState.FOLLOWING, (0, 0), 8, None, 15.0, 0.0))
+    assert never.summary(2.0)["settle_time_s"] is None
