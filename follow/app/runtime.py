@@ -238,6 +238,17 @@ class FollowApp:
         self.watchdog = Watchdog(self.deadman, self._on_watchdog_trip, clock=self.clock)
         self.watchdog.start()
         stack.callback(self.watchdog.stop)
+        if cfg.gcs_camera.enabled:
+            from follow.gcs_camera import GcsCameraLink
+
+            camera = GcsCameraLink(
+                cfg.gcs_camera,
+                on_select=self._from_thread(self._gcs_select),
+                on_cancel=self._from_thread(self._gcs_cancel),
+                status=self._gcs_status,
+                image_size_px=self._frame_size,
+            )
+            stack.enter_context(camera)
         if cfg.mqtt.enabled:
             from follow.mqtt import MqttLink
 
@@ -575,6 +586,49 @@ class FollowApp:
         await self._execute(list(decision.actions))
         self._drain_transitions()
         return decision.accepted, decision.reason
+
+    # ---- the ground station's camera protocol (follow.gcs_camera) --------------------
+
+    def _from_thread(self, coro_fn: Callable[..., Any]) -> Callable[..., tuple[bool, str]]:
+        """A blocking call for another thread that runs ``coro_fn`` on the app's loop."""
+
+        def call(*args: Any) -> tuple[bool, str]:
+            loop = self._event_loop
+            if loop is None or loop.is_closed():
+                return False, "the app is not running"
+            future = asyncio.run_coroutine_threadsafe(coro_fn(*args), loop)
+            try:
+                result: tuple[bool, str] = future.result(timeout=15.0)
+            except Exception as exc:  # a timeout or a failure: refused, with the reason
+                return False, f"{type(exc).__name__}: {exc}"
+            return result
+
+        return call
+
+    async def _gcs_select(self, box_norm: tuple[float, float, float, float]) -> tuple[bool, str]:
+        frame = self.latest_frame()
+        if frame is None:
+            return False, "no camera frame yet"
+        x, y, w, h = box_norm
+        box = (x * frame.width_px, y * frame.height_px, w * frame.width_px, h * frame.height_px)
+        return await self.select_and_wait(box, frame)
+
+    async def _gcs_cancel(self) -> tuple[bool, str]:
+        accepted, reason, actions = self.cancel()
+        await self._execute(actions)
+        self._drain_transitions()
+        return accepted, reason
+
+    def _gcs_status(self) -> Any:
+        from follow.gcs_camera import TrackingStatus
+
+        track, frame = self.live.track, self.latest_frame()
+        tracking = self.state in (FollowState.TRACKING, FollowState.FOLLOWING)
+        if not tracking or track is None or frame is None or track.lost:
+            return TrackingStatus(active=False)
+        x, y, w, h = track.box_xywh
+        fw, fh = frame.width_px, frame.height_px
+        return TrackingStatus(active=True, box_norm=(x / fw, y / fh, w / fw, h / fh))
 
     def _validate_set(self, params: dict[str, Any]) -> str | None:
         from follow.app.commands import validate_set_params

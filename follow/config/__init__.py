@@ -20,6 +20,7 @@ from follow.config.controller import (
 from follow.config.errors import ConfigError, ConfigIssue
 from follow.config.estimator import EstimatorConfig
 from follow.config.flight import FlightConfig
+from follow.config.gcs_camera import GcsCameraConfig
 from follow.config.loader import (
     DEFAULT_CONFIG_PATH,
     REPO_ROOT,
@@ -58,6 +59,7 @@ __all__ = [
     "EstimatorConfig",
     "FlightConfig",
     "FolderSourceConfig",
+    "GcsCameraConfig",
     "LinearAxisConfig",
     "MqttConfig",
     "MqttTlsConfig",

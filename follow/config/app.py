@@ -9,6 +9,7 @@ from follow.config.camera import CameraConfig
 from follow.config.controller import ControllerConfig
 from follow.config.estimator import EstimatorConfig
 from follow.config.flight import FlightConfig
+from follow.config.gcs_camera import GcsCameraConfig
 from follow.config.mqtt import MqttConfig
 from follow.config.recorder import RecorderConfig
 from follow.config.safety import SafetyConfig
@@ -48,6 +49,9 @@ class AppConfig(Section):
     mqtt: MqttConfig = Field(default_factory=MqttConfig, description="Operator link.")
     sim: SimConfig = Field(default_factory=SimConfig, description="The synthetic world.")
     recorder: RecorderConfig = Field(default_factory=RecorderConfig, description="Recording.")
+    gcs_camera: GcsCameraConfig = Field(
+        default_factory=GcsCameraConfig, description="MAVLink camera for a ground station."
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> AppConfig:
