@@ -7,7 +7,9 @@ ranks and however often the run is resumed.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import cv2
 import numpy as np
@@ -92,6 +94,7 @@ class PairSampler(Dataset[dict[str, torch.Tensor]]):
         config: SamplerConfig,
         pairs_per_epoch: int,
         seed: int,
+        teacher: Callable[[], Any] | None = None,
     ) -> None:
         usable = [s for s in sources if any(len(q.valid_indices) for q in s.sequences)]
         if not usable:
@@ -101,6 +104,9 @@ class PairSampler(Dataset[dict[str, torch.Tensor]]):
         self.pairs_per_epoch = pairs_per_epoch
         self.seed = seed
         self.epoch = 0
+        # Built lazily in each loader worker (OpenCV's DNN nets do not pickle).
+        self._teacher_factory = teacher
+        self._teacher: Any = None
         weights = np.array([s.weight for s in usable], dtype=np.float64)
         self._source_p = weights / weights.sum()
         self._valid = [[q for q in s.sequences if len(q.valid_indices)] for s in usable]
@@ -114,12 +120,18 @@ class PairSampler(Dataset[dict[str, torch.Tensor]]):
 
     def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
         pair = self.pair(self.epoch, index)
-        return {
+        item = {
             "template": torch.from_numpy(pair.template),
             "search": torch.from_numpy(pair.search),
             "box": torch.from_numpy(pair.search_box_xyxy_px),
             "negative": torch.tensor(pair.negative),
         }
+        if self._teacher_factory is not None:  # the teacher's response, in the worker
+            if self._teacher is None:
+                self._teacher = self._teacher_factory()
+            fg = self._teacher.at_cells(self._teacher.response(pair.template, pair.search))
+            item["teacher_fg"] = torch.from_numpy(fg.astype(np.float32))
+        return item
 
     def pair(self, epoch: int, index: int) -> TrainingPair:
         """Pair ``index`` of ``epoch`` (deterministic)."""

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import math
 import os
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -97,20 +98,21 @@ class Trainer:
         self.precision = resolve_precision(config.precision, self.device)
         if config.threads > 0:
             torch.set_num_threads(config.threads)
+        self.grid = grid_for_search_size(
+            config.sampler.search_size_px, config.sampler.exemplar_size_px
+        )
         self.sampler = PairSampler(
             sources if sources is not None else build_sources(config, self.base_dir),
             config.sampler,
             config.pairs_per_epoch,
             config.seed,
+            teacher=self._teacher_factory(),
         )
         torch.manual_seed(config.seed)
         self.model: SiamAPN = build_siamapn()
         self._init_weights()
         self.model.to(self.device)
-        self.grid = grid_for_search_size(
-            config.sampler.search_size_px, config.sampler.exemplar_size_px
-        )
-        self.teacher = self._build_teacher()
+
         self.schedule = EpochLRSchedule(config.optim, config.epochs)
         self.global_batch = config.batch_size * self.dist.world_size
         self.steps_per_epoch = max(1, config.pairs_per_epoch // self.global_batch)
@@ -146,7 +148,8 @@ class Trainer:
                     f"unexpected {unexpected[:6]}"
                 )
 
-    def _build_teacher(self) -> NanoTrackTeacher | None:
+    def _teacher_factory(self) -> Callable[[], NanoTrackTeacher] | None:
+        """Builds the teacher where the pairs are made (each loader worker); checked now."""
         teacher = self.cfg.teacher
         if teacher is None:
             return None
@@ -154,7 +157,11 @@ class Trainer:
         assert model_dir is not None
         g = self.grid
         centres = g.stride_px * np.arange(g.size) + g.offset_px
-        return NanoTrackTeacher(model_dir, centres, self.cfg.sampler.search_size_px)
+        factory = functools.partial(
+            NanoTrackTeacher, model_dir, centres, self.cfg.sampler.search_size_px
+        )
+        factory()  # a missing graph fails here, not in a worker
+        return factory
 
     @property
     def epoch(self) -> int:
@@ -212,9 +219,9 @@ class Trainer:
         static = static_targets(box, self.grid, gen, self.cfg.labels, negative)
         anchor = anchor_targets(anchors, box, self.grid, gen, self.cfg.labels, negative)
         losses = siamapn_loss(outputs, static, anchor, anchors, self.cfg.loss)
-        if self.teacher is None or self.cfg.teacher is None:
+        if self.cfg.teacher is None or "teacher_fg" not in batch:
             return losses
-        target = self.teacher(batch["template"], batch["search"]).to(self.device)
+        target = batch["teacher_fg"].to(self.device)
         distill = distillation_loss(outputs.cls1, target) + distillation_loss(outputs.cls2, target)
         return dataclasses.replace(
             losses,

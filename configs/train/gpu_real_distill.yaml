@@ -1,0 +1,78 @@
+# real_distill_cpu.yaml on one GPU for a time-boxed device session (the same data,
+# augmentation, negative pairs and teacher; batch 64, the teacher computed in the 12
+# loader workers). One script, from the repository root (docs/training.md):
+#   for s in walking_person runner_occlusion car_road crossing_lookalikes fast_lowres; do
+#     python -m follow sim export-dataset --scenario $s --sequences 10 --frames 100 --seed 1 \
+#         --randomise --out runs/sim_export/train/$s > /dev/null &
+#   done; wait
+#   python -m follow train --config configs/train/gpu_real_distill.yaml --no-progress --max-minutes 9
+#   cp runs/train/gpu_real_distill/siamapn.pt runs/train/gpu_real_distill/log.csv "$OUT"/
+out_dir: runs/train/gpu_real_distill
+seed: 20261216
+epochs: 12
+pairs_per_epoch: 12800
+batch_size: 64
+num_workers: 12
+device: cuda
+precision: auto          # bf16 where the GPU supports it, else fp16 with loss scaling
+checkpoint_every_steps: 100
+log_every_steps: 10
+export_fp16: true
+validation:
+  path: ../shared/data/train-sot
+  sequences: [uav123_10fps_group3_2, uav123_10fps_wakeboard4, uav123_10fps_building5,
+              uavdt_S1001, otb_Crossing, vot_ball1]
+# Real : sim = 3 : 1 of the pairs. frame_range counts stored crops (every 3rd frame).
+sources:
+  - type: crop511
+    path: ../shared/data/train-sot
+    weight: 3.0
+    frame_range: 30
+    exclude: [uav123_10fps_group3_2, uav123_10fps_wakeboard4, uav123_10fps_building5,
+              uavdt_S1001, otb_Crossing, vot_ball1]
+  - {type: sim, path: runs/sim_export/train/walking_person, weight: 0.2, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train/runner_occlusion, weight: 0.2, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train/car_road, weight: 0.2, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train/crossing_lookalikes, weight: 0.2, frame_range: 50}
+  - {type: sim, path: runs/sim_export/train/fast_lowres, weight: 0.2, frame_range: 50}
+model:
+  weights: weights/siamapn-sim.pt
+  pretrained_backbone: null
+backbone:
+  unfreeze_epoch: 0
+  trainable_layers: [layer1, layer2, layer3, layer4, layer5]
+optim:
+  momentum: 0.9
+  weight_decay: 1.0e-4
+  warmup_epochs: 1
+  warmup_lr_start: 0.0005
+  lr_start: 0.003
+  lr_end: 0.0002
+  backbone_lr_mult: 1.0
+  grad_clip_norm: 10.0
+  max_loss: 10000.0
+loss: {cls1: 1.2, cls2: 1.0, cls3: 1.0, loc_l1: 1.0, loc_iou: 1.0, cls: 1.0, loc: 1.0, shape: 1.0}
+# Negative pairs (template and search from different sequences) one time in five, labelled
+# as negatives everywhere, so that the score falls when the search holds no target.
+labels:
+  negative_labels: linked
+sampler:
+  exemplar_size_px: 127
+  search_size_px: 287
+  context_amount: 0.5
+  template_shift_px: 4.0
+  template_scale: 0.05
+  search_shift_px: 64.0
+  search_scale: 0.18
+  negative_prob: 0.2
+  flip_prob: 0.5
+  template_photometric:
+    {color_std: 0.1, blur_prob: 0.0, brightness: 0.1, contrast: 0.2, saturation: 0.2,
+     gray_prob: 0.05, noise_std: 0.0}
+  search_photometric:
+    {color_std: 0.1, blur_prob: 0.2, blur_max_px: 21, brightness: 0.1, contrast: 0.2,
+     saturation: 0.2, gray_prob: 0.05, noise_std: 0.01}
+teacher:
+  type: nanotrack_v2
+  model_dir: ../shared/models/nanotrack/v2
+  weight: 1.0
