@@ -210,6 +210,7 @@ class GcsCameraLink:
             self._select(msg, box)
         elif cmd == mav.MAV_CMD_CAMERA_STOP_TRACKING:
             ok, reason = self._on_cancel()
+            _log.info("ground-station stop tracking: %s", reason)
             self._ack(msg, mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_DENIED)
         else:
             self._ack(msg, mav.MAV_RESULT_UNSUPPORTED)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -44,16 +45,25 @@ class SiamAPNTracker:
 
     def __init__(
         self,
-        model: SiamAPN,
+        model: SiamAPN | None,
         config: TrackerConfig | None = None,
         device: str | torch.device = "cpu",
+        inference: Any = None,
     ) -> None:
+        """``inference`` (e.g. ``tracker.onnx_runtime.OnnxInferenceModel``) replaces the
+        torch network built from ``model``: same crops, post-processing and lost logic."""
         self.config = config or TrackerConfig()
         self.device = torch.device(device)
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise ValueError(f"device {self.device} requested but CUDA is not available")
-        self.precision = resolve_precision(self.config.precision, self.device)
-        self._model = InferenceModel(model, self.precision, self.device)
+        if inference is not None:
+            self.precision = str(inference.precision)
+            self._model = inference
+        else:
+            if model is None:
+                raise ValueError("SiamAPNTracker needs a model or an inference runtime")
+            self.precision = resolve_precision(self.config.precision, self.device)
+            self._model = InferenceModel(model, self.precision, self.device)
         self._window = hanning_window(self.config.score_size)
         self._state: TrackerState | None = None
         self._template: TemplateFeatures | None = None

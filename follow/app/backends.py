@@ -51,12 +51,19 @@ class SiamAPNFrameTracker:
 
     def __init__(self, config: SiamAPNTrackerConfig) -> None:
         import tracker
+
+        settings = siamapn_tracker_config(config)
+        if config.runtime == "onnxruntime":
+            from tracker.onnx_runtime import OnnxInferenceModel
+
+            assert config.onnx_dir is not None
+            runtime = OnnxInferenceModel(config.onnx_dir)
+            self._tracker = tracker.SiamAPNTracker(None, settings, inference=runtime)
+            return
         from tracker.weights import load_weights
 
         model = load_weights(config.weights, device=config.device)
-        self._tracker = tracker.SiamAPNTracker(
-            model, siamapn_tracker_config(config), device=config.device
-        )
+        self._tracker = tracker.SiamAPNTracker(model, settings, device=config.device)
 
     def init(self, frame: Frame, box_xywh_px: tuple[float, float, float, float]) -> None:
         """Start on the selected box of ``frame``."""

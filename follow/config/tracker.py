@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from follow.config._base import Section
 
@@ -29,6 +29,16 @@ class SiamAPNTrackerConfig(Section):
     )
     device: str = Field(
         default="cpu", min_length=1, description="torch device, e.g. 'cpu', 'cuda:0'."
+    )
+    runtime: Literal["torch", "onnxruntime"] = Field(
+        default="torch",
+        description="Inference runtime: torch, or ONNX Runtime on the graphs of `follow "
+        "export onnx` in onnx_dir (fp32, CPU; pip install '.[onnx]').",
+    )
+    onnx_dir: Path | None = Field(
+        default=None,
+        description="Folder of siamapn_template.onnx and siamapn_search.onnx (runtime "
+        "onnxruntime); relative: against the config file's folder.",
     )
     precision: Literal["fp32", "fp16", "bf16", "auto"] = Field(
         default="fp32",
@@ -57,6 +67,12 @@ class SiamAPNTrackerConfig(Section):
         le=1.0,
         description="Box size smoothing rate; null: the tracker default.",
     )
+
+    @model_validator(mode="after")
+    def _runtime_files(self) -> SiamAPNTrackerConfig:
+        if self.runtime == "onnxruntime" and self.onnx_dir is None:
+            raise ValueError("onnx_dir: runtime onnxruntime needs the exported graphs' folder")
+        return self
 
 
 class NanoTrackTrackerConfig(Section):
