@@ -97,6 +97,9 @@ class RunMetrics:
     first_inside_after_outside_s: float | None = None
     max_speed_m_s: float | None = None
     max_distance_to_target_m: float | None = None
+    engage_window_s: float = 5.0
+    distance_at_engage_m: float | None = None
+    max_distance_after_engage_m: float | None = None  # within engage_window_s
     _state: FollowState | None = None
     _state_since_s: float = 0.0
     _durations_s: dict[str, float] = field(
@@ -171,6 +174,13 @@ class RunMetrics:
             self.max_distance_to_target_m = max(
                 self.max_distance_to_target_m or 0.0, sample.distance_m
             )
+            assert self.engaged_s is not None
+            if self.distance_at_engage_m is None:
+                self.distance_at_engage_m = sample.distance_m
+            if sample.t_s <= self.engaged_s + self.engage_window_s:
+                self.max_distance_after_engage_m = max(
+                    self.max_distance_after_engage_m or 0.0, sample.distance_m
+                )
         if sample.state == FollowState.FOLLOWING and sample.distance_m:
             error = sample.distance_m - self.follow_distance_m
             self.distance_error_sq_sum_m2 += error * error
@@ -233,6 +243,12 @@ class RunMetrics:
             "settle_time_s": self.settle_time_s,
             "max_speed_m_s": self.max_speed_m_s,
             "max_distance_to_target_m": self.max_distance_to_target_m,
+            "engage_fall_back_m": (
+                self.max_distance_after_engage_m - self.distance_at_engage_m
+                if self.max_distance_after_engage_m is not None
+                and self.distance_at_engage_m is not None
+                else None
+            ),
             "frames_following": self.frames_total,
             "frames_target_visible": self.frames_target_visible,
             "target_in_central_30pct_share": self.frames_in_centre / self.frames_total

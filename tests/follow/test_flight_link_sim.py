@@ -128,7 +128,9 @@ def test_health_gate_times_out_and_releases() -> None:
     link = MavsdkFlightLink(_config(port, health_timeout_s=1.5))
 
     async def scenario() -> None:
-        with pytest.raises(FlightLinkHealthError, match="not ready to fly .*: no sensor and position health"):
+        with pytest.raises(
+            FlightLinkHealthError, match=r"not ready to fly .*: no sensor and position health"
+        ):
             await link.connect()
 
     with vehicle:

@@ -81,6 +81,7 @@ def test_steady_state_settle_time_and_fly_away_figures() -> None:
     assert out["steady_state_distance_error_rms_m"] == pytest.approx(expected)
     assert out["max_speed_m_s"] == pytest.approx(7.0)
     assert out["max_distance_to_target_m"] == pytest.approx(16.0)
+    assert out["engage_fall_back_m"] == pytest.approx(0.0)  # closing from the first sample
     never = RunMetrics(follow_distance_m=12.0)
     never.on_state(0.0, FollowState.FOLLOWING)
     never.add_sample(TrajectorySample(1.0, FollowState.FOLLOWING, (0, 0), 8, None, 15.0, 0.0))
