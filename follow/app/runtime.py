@@ -448,10 +448,15 @@ class FollowApp:
                 elif isinstance(action, act.StartOffboard):
                     self.controller.reset()
                     await self.link.start_offboard(VelocityCommand.zero())
-                    self.live.sending = True
-                    self.deadman.arm(self.clock())
+                    if self.supervisor.commanding:
+                        self.live.sending = True
+                        self.deadman.arm(self.clock())
+                    else:  # stopped while offboard was starting (a takeover, a breach)
+                        await self._withdraw_offboard()
                 elif isinstance(action, act.StopSetpoints):
                     self._stop_sending()
+                    if self.link.offboard_active:  # zero, so MAVSDK's resend is zero too
+                        await self.link.stop_setpoints()
                 elif isinstance(action, act.StopOffboard):
                     self._stop_sending()
                     if self.link.offboard_active:
@@ -467,6 +472,15 @@ class FollowApp:
                 if isinstance(action, act.StartOffboard):
                     self._stop_sending()
                     pending += self.supervisor.on_offboard_failed(self.clock(), str(exc))
+
+    async def _withdraw_offboard(self) -> None:
+        """Offboard came up after the supervisor stopped: hold where the app owns the mode,
+        else only zero the setpoint and command nothing."""
+        assert self.link is not None
+        if self.link.may_command_mode:
+            await self.link.stop_offboard()
+        else:
+            await self.link.stop_setpoints()
 
     def _stop_sending(self) -> None:
         self.live.sending = False

@@ -181,12 +181,13 @@ def test_after_a_pilot_takeover_shutdown_commands_no_mode(tmp_path: Path, pilot_
             gcs.mav.command_long_send(1, 1, _DO_SET_MODE, 0, 1 | 128, main, sub, 0, 0, 0, 0)
             await wait_until(lambda: app.state == FollowState.HOLD, 5.0, "HOLD on takeover")
             reason = app.supervisor.transitions[-1].reason
+            t_takeover = app.supervisor.transitions[-1].t_s
             await asyncio.sleep(0.5)
         # running_app has shut the app down (land_on_exit) and closed the flight link.
         await asyncio.sleep(0.5)
         if gcs is not None:
             gcs.close()
-        return {"t_pilot": t_pilot, "reason": reason}
+        return {"t_pilot": t_pilot, "reason": reason, "t_takeover": t_takeover}
 
     out = asyncio.run(scenario())
     assert "pilot took over" in out["reason"]
@@ -199,8 +200,10 @@ def test_after_a_pilot_takeover_shutdown_commands_no_mode(tmp_path: Path, pilot_
         if c.link == "api" and c.is_mode_command and c.t_monotonic_s > out["t_pilot"]
     ]
     assert from_app == [], from_app
-    late = [r for r in vehicle_setpoints(config) if r.t_monotonic_s > out["t_pilot"] + 1.0]
-    assert not any(_moving(r) for r in late)
+    # Once the app has seen the takeover (the mode shows in a heartbeat up to ~1.5 s after
+    # the pilot's switch), whatever still reaches the vehicle is zero.
+    late = [r for r in vehicle_setpoints(config) if r.t_monotonic_s > out["t_takeover"] + 0.3]
+    assert not any(_moving(r) for r in late), [r for r in late if _moving(r)][:3]
 
 
 def test_setpoints_carry_new_values_at_the_configured_rate(tmp_path: Path) -> None:
