@@ -342,7 +342,10 @@ class MavsdkFlightLink:
             delay_s = _RESUBSCRIBE_S[min(failures, len(_RESUBSCRIBE_S) - 1)]
             failures += 1
             self.stream_restarts += 1
-            _log.warning("telemetry stream %s %s; subscribing again in %.1f s", name, why, delay_s)
+            level = logging.WARNING if failures <= 3 else logging.DEBUG  # no log flood
+            _log.log(
+                level, "telemetry stream %s %s; subscribing again in %.1f s", name, why, delay_s
+            )
             await asyncio.sleep(delay_s)
 
     async def _request_rates(self) -> None:
