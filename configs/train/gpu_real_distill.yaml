@@ -1,4 +1,4 @@
-# real_distill_cpu.yaml on one GPU for a time-boxed device session (the same data,
+# real_distill_cpu.yaml on one GPU for a time-boxed run (the same data,
 # augmentation, negative pairs and teacher; batch 64, the teacher computed in the 12
 # loader workers). One script, from the repository root (docs/training.md):
 #   for s in walking_person runner_occlusion car_road crossing_lookalikes fast_lowres; do
