@@ -5,8 +5,8 @@
 #       --out runs/sim_export/train/S
 #   nice -n 19 follow train --config configs/train/real_cpu.yaml --no-progress   (--resume to continue)
 # The validation split below is never trained on (the config refuses a source that would
-# draw it); it selects the epoch and calibrates lost_score on real images. The test
-# sequences in ../shared/data/sot are never used here.
+# draw it); it selects the epoch and calibrates lost_score on real images. The test set
+# is never used here.
 out_dir: runs/train/real_cpu
 seed: 20261216
 epochs: 40

@@ -137,9 +137,9 @@ def weights_identity(config: AnyTrackerConfig) -> dict[str, Any]:
             "sha256": [_sha256(Path(config.backbone_onnx)), _sha256(Path(config.head_onnx))],
         }
 
-    from tracker.weights import RANDOM_WEIGHTS, shipped_weights_path
+    from tracker.weights import RANDOM_WEIGHTS, resolve_weights
 
-    if config.weights is not None and str(config.weights) == RANDOM_WEIGHTS:
+    path = resolve_weights(config.weights)
+    if path is None:
         return {"backend": "siamapn", "weights": RANDOM_WEIGHTS, "sha256": None}
-    path = shipped_weights_path() if config.weights is None else Path(config.weights)
     return {"backend": "siamapn", "weights": str(path), "sha256": _sha256(path)}

@@ -37,10 +37,7 @@ async def handle_command(app: FollowApp, command: Command) -> tuple[bool, str]:
     if isinstance(command, SelectCommand):
         return await _select(app, command)
     if isinstance(command, CancelCommand):
-        accepted, reason, actions = app.cancel()
-        await app._execute(actions)
-        app._drain_transitions()
-        return accepted, reason
+        return await app.cancel_and_stop()
     if isinstance(command, EngageCommand):
         return await app.engage()
     if isinstance(command, DisengageCommand):

@@ -244,7 +244,7 @@ class FollowApp:
             camera = GcsCameraLink(
                 cfg.gcs_camera,
                 on_select=self._from_thread(self._gcs_select),
-                on_cancel=self._from_thread(self._gcs_cancel),
+                on_cancel=self._from_thread(self.cancel_and_stop),
                 status=self._gcs_status,
                 image_size_px=self._frame_size,
             )
@@ -270,10 +270,10 @@ class FollowApp:
 
         root = self.options.out_dir / "recordings" if self.options.out_dir else cfg.out_dir
         weights = getattr(self.config.tracker, "weights", None)
-        if self.config.tracker.type == "siamapn" and weights is None:
-            from tracker.weights import shipped_weights_path
+        if self.config.tracker.type == "siamapn":
+            from tracker.weights import resolve_weights
 
-            weights = shipped_weights_path()
+            weights = resolve_weights(weights)  # unset: the shipped file; random: none
         self.recorder = Recorder(
             recorder_config_from_app(self.config),
             root,
@@ -574,6 +574,13 @@ class FollowApp:
         self.live.estimate = None
         return decision.accepted, decision.reason, list(decision.actions)
 
+    async def cancel_and_stop(self) -> tuple[bool, str]:
+        """Forget the target and carry out the stop (an operator's cancel)."""
+        accepted, reason, actions = self.cancel()
+        await self._execute(actions)
+        self._drain_transitions()
+        return accepted, reason
+
     async def engage(self) -> tuple[bool, str]:
         """Start following, or say why not."""
         now = self.clock()
@@ -626,12 +633,6 @@ class FollowApp:
         x, y, w, h = box_norm
         box = (x * frame.width_px, y * frame.height_px, w * frame.width_px, h * frame.height_px)
         return await self.select_and_wait(box, frame)
-
-    async def _gcs_cancel(self) -> tuple[bool, str]:
-        accepted, reason, actions = self.cancel()
-        await self._execute(actions)
-        self._drain_transitions()
-        return accepted, reason
 
     def _gcs_status(self) -> Any:
         from follow.gcs_camera import TrackingStatus

@@ -23,7 +23,6 @@ import math
 import os
 import re
 import secrets
-import stat
 from collections import OrderedDict
 from pathlib import Path
 from typing import Any
@@ -61,12 +60,6 @@ def read_key_file(path: str | os.PathLike[str]) -> bytes:
             "(make one with: head -c 32 /dev/urandom | xxd -p -c 64 > FILE)"
         )
     return key
-
-
-def key_file_is_private(path: str | os.PathLike[str]) -> bool:
-    """False when group or others may read the key file."""
-    mode = Path(path).expanduser().stat().st_mode
-    return not mode & (stat.S_IRGRP | stat.S_IROTH)
 
 
 def _canonical(body: dict[str, Any]) -> bytes:

@@ -69,9 +69,9 @@ def available_baselines() -> list[str]:
 class OpenCVTracker:
     """An OpenCV tracker as a :class:`tracker.Tracker`; a failed update keeps the last box."""
 
-    def __init__(self, kind: str) -> None:
+    def __init__(self, kind: str, factory: Callable[[], Any] | None = None) -> None:
         self.kind = kind.lower()
-        self._factory = opencv_factory(self.kind)
+        self._factory = factory or opencv_factory(self.kind)
         self._impl: Any = None
         self._box: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
@@ -97,4 +97,13 @@ class OpenCVTracker:
         if ok:
             x, y, w, h = (float(v) for v in box)
             self._box = (x, y, w, h)
-        return TrackResult(box_xywh=self._box, score=1.0 if ok else 0.0, lost=not ok)
+        score = self._score(ok)
+        return TrackResult(box_xywh=self._box, score=score, lost=self._lost(ok, score))
+
+    def _score(self, ok: bool) -> float:
+        """The score of the last update (these trackers report none: 1 or 0)."""
+        return 1.0 if ok else 0.0
+
+    def _lost(self, ok: bool, score: float) -> bool:
+        """Whether the last update lost the target."""
+        return not ok

@@ -7,15 +7,12 @@ NanoTrack (Apache-2.0) is a lightweight Siamese tracker trained on real footage.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import cv2
-import numpy as np
 
 from tracker.errors import TrackerError
-from tracker.types import TrackResult
+from tracker.eval.baselines import OpenCVTracker
 
 __all__ = ["BACKBONE_ONNX", "HEAD_ONNX", "NanoTrackTracker", "nanotrack_paths"]
 
@@ -33,7 +30,7 @@ def nanotrack_paths(model_dir: str | Path) -> tuple[Path, Path]:
     return paths
 
 
-class NanoTrackTracker:
+class NanoTrackTracker(OpenCVTracker):
     """``cv2.TrackerNano`` as a :class:`tracker.Tracker`; ``lost`` when its score is low."""
 
     def __init__(
@@ -44,35 +41,18 @@ class NanoTrackTracker:
         for path in (backbone_onnx, head_onnx):
             if not Path(path).is_file():
                 raise TrackerError(f"{path}: NanoTrack v2 graph not found")
-        self._params = cv2.TrackerNano.Params()
-        self._params.backbone = str(backbone_onnx)
-        self._params.neckhead = str(head_onnx)
+        params = cv2.TrackerNano.Params()
+        params.backbone = str(backbone_onnx)
+        params.neckhead = str(head_onnx)
         self.lost_score = lost_score
-        self._impl: Any = None
-        self._box: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        super().__init__("nanotrack", factory=lambda: cv2.TrackerNano.create(params))
 
-    def init(self, frame_bgr: np.ndarray, box_xywh: Sequence[float]) -> None:
-        """Start on ``box_xywh`` (pixels, rounded as OpenCV requires)."""
-        x, y, w, h = (float(v) for v in box_xywh)
+    def _score(self, ok: bool) -> float:
+        """NanoTrack's own score of the last update."""
         try:
-            self._impl = cv2.TrackerNano.create(self._params)
-            self._impl.init(frame_bgr, (round(x), round(y), max(1, round(w)), max(1, round(h))))
-        except cv2.error as exc:
-            self._impl = None
-            raise TrackerError(f"nanotrack: cannot start on box {box_xywh}: {exc}") from exc
-        self._box = (x, y, w, h)
-
-    def update(self, frame_bgr: np.ndarray) -> TrackResult:
-        """Track into ``frame_bgr``; the score is NanoTrack's own."""
-        if self._impl is None:
-            raise TrackerError("nanotrack: update() before init()")
-        try:
-            ok, raw = self._impl.update(frame_bgr)
-            score = float(self._impl.getTrackingScore())
+            return float(self._impl.getTrackingScore()) if ok else 0.0
         except cv2.error:
-            ok, raw, score = False, self._box, 0.0
-        if ok:
-            x, y, w, h = (float(v) for v in raw)
-            self._box = (x, y, w, h)
-        lost = (not ok) or score < self.lost_score
-        return TrackResult(box_xywh=self._box, score=score, lost=lost)
+            return 0.0
+
+    def _lost(self, ok: bool, score: float) -> bool:
+        return (not ok) or score < self.lost_score
