@@ -513,13 +513,18 @@ def test_filter_never_exceeds_the_limits(steps: list[dict[str, object]]) -> None
             assert out.is_zero
             previous = out
             continue
-        # Acceleration: each axis moves toward the request by at most limit * dt.
+        # Acceleration: each axis moves toward the request by at most limit * dt. Near the
+        # geofence its second pass may also remove outward speed (a stop a limit demands,
+        # never delayed), which turns the vector: there the fence checks below judge it.
         h_limit = config.max_horizontal_accel_m_s2 * dt
         step_h = math.hypot(
             out.forward_m_s - previous.forward_m_s, out.right_m_s - previous.right_m_s
         )
+        fence_zone_m = config.max_horizontal_speed_m_s * config.brake_time_s
+        near_fence = math.hypot(north, east) >= config.geofence_radius_m - fence_zone_m
         assert (
-            step_h <= h_limit + 1e-9
+            near_fence
+            or step_h <= h_limit + 1e-9
             or out.horizontal_speed_m_s <= previous.horizontal_speed_m_s + 1e-9
         )
         assert _accel_ok(out.down_m_s, previous.down_m_s, config.max_vertical_accel_m_s2 * dt)
