@@ -1,6 +1,13 @@
-"""Operator commands (from MQTT) applied to a running ``FollowApp``.
+"""Operator commands applied to the running app, whichever way they came.
 
-Each command returns ``(accepted, reason)``; a rejected command changes no state.
+MQTT, the operator page (``follow.operator_ui``) and the ground station's camera protocol
+all hand a validated command to one :class:`CommandHandler`. It runs commands one at a
+time in arrival order, records each exchange, and keeps the reason of the last refusal
+for the operator's displays. Each command returns ``(accepted, reason)``; a rejected
+command changes no state.
+
+The handler sees the app only through :class:`OperatorActions`, the narrow set of
+operations an operator may ask for.
 """
 
 from __future__ import annotations
@@ -9,62 +16,66 @@ import asyncio
 import copy
 import logging
 import math
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from typing import Any, Protocol
 
 from follow.config import ConfigError
+from follow.controller import FollowController
 from follow.mqtt.commands import (
     CancelCommand,
     Command,
     DisengageCommand,
     EngageCommand,
+    HoldCommand,
     SelectCommand,
     SetCommand,
 )
-from follow.types import FollowState
+from follow.types import Frame
 
-if TYPE_CHECKING:
-    from follow.app.runtime import FollowApp
-
-__all__ = ["auto_select", "command_loop", "handle_command", "validate_set_params"]
+__all__ = [
+    "CommandHandler",
+    "ExchangeRecorder",
+    "OperatorActions",
+    "command_loop",
+    "frame_within",
+    "validate_set_params",
+]
 
 _log = logging.getLogger(__name__)
 
 _SELECT_MAX_AGE_S = 2.0
 
-
-async def handle_command(app: FollowApp, command: Command) -> tuple[bool, str]:
-    """Apply one validated command; ``(accepted, reason)``."""
-    if isinstance(command, SelectCommand):
-        return await _select(app, command)
-    if isinstance(command, CancelCommand):
-        return await app.cancel_and_stop()
-    if isinstance(command, EngageCommand):
-        return await app.engage()
-    if isinstance(command, DisengageCommand):
-        return await app.disengage()
-    if isinstance(command, SetCommand):
-        return _set(app, command)
-    return False, f"unknown command {type(command).__name__}"
+ExchangeRecorder = Callable[[str, str, str, Any], None]
+"""``record(via, direction, topic, payload)``: one command in or one reply out."""
 
 
-async def _select(app: FollowApp, command: SelectCommand) -> tuple[bool, str]:
-    assert app.pump is not None
-    frame = None
-    if command.frame_ts is not None:
-        t_capture = app.mqtt.monotonic_of(command.frame_ts)
-        frame = app.pump.frame_near(t_capture)
-        if frame is None or abs(frame.t_capture_s - t_capture) > _SELECT_MAX_AGE_S:
-            return False, "the frame named by frame_ts is no longer kept"
-    latest = frame or app.pump.latest
-    if latest is None:
-        return False, "no camera frame yet"
-    box = command.box_xywh_px(latest.width_px, latest.height_px)
-    return await app.select_and_wait(box, latest)
+class OperatorActions(Protocol):
+    """What an operator's command may do to the app (``FollowApp`` provides it)."""
+
+    controller: FollowController
+
+    def latest_frame(self) -> Frame | None: ...
+
+    def frame_at_ts(self, frame_ts: float) -> Frame | None: ...
+
+    async def select_and_wait(
+        self, box_xywh_px: tuple[float, float, float, float], frame: Frame | None = None
+    ) -> tuple[bool, str]: ...
+
+    async def cancel_and_stop(self) -> tuple[bool, str]: ...
+
+    async def engage(self) -> tuple[bool, str]: ...
+
+    async def disengage(self) -> tuple[bool, str]: ...
+
+    async def hold(self, reason: str) -> tuple[bool, str]: ...
+
+    def record_operator(self, action: str, t_s: float | None = None, **fields: Any) -> None: ...
 
 
-def validate_set_params(app: FollowApp, params: dict[str, Any]) -> str | None:
+def validate_set_params(controller: FollowController, params: dict[str, Any]) -> str | None:
     """Check every parameter against the controller's bounds without applying any."""
-    trial = copy.deepcopy(app.controller)  # the running controller is not touched
+    trial = copy.deepcopy(controller)  # the running controller is not touched
     try:
         for name, value in params.items():
             if isinstance(value, float) and not math.isfinite(value):
@@ -78,60 +89,93 @@ def validate_set_params(app: FollowApp, params: dict[str, Any]) -> str | None:
     return None
 
 
-def _set(app: FollowApp, command: SetCommand) -> tuple[bool, str]:
-    reason = validate_set_params(app, command.as_dict())
-    if reason is not None:
-        return False, reason
-    for name, value in command.params:
-        app.controller.set_param(name, value)
-    return True, "set " + ", ".join(f"{k}={v}" for k, v in command.params)
+class CommandHandler:
+    """Applies validated commands to the app, one at a time, from every source."""
+
+    def __init__(self, actions: OperatorActions, record: ExchangeRecorder | None = None) -> None:
+        self._actions = actions
+        self._record = record
+        self._lock = asyncio.Lock()
+        self.last_refusal = ""
+        """``"<command>: <reason>"`` of the newest refused command (empty before any)."""
+
+    def refused(self, command: str, reason: str) -> None:
+        """Note a refusal made before the handler (a parse error, a read-only page)."""
+        self.last_refusal = f"{command}: {reason}"
+
+    async def apply(self, command: Command, via: str) -> tuple[bool, str]:
+        """Run one command; ``via`` names its source (``mqtt``, ``ui``) in the recording."""
+        async with self._lock:
+            self._exchange(via, "in", command.name, repr(command))
+            try:
+                accepted, reason = await self._dispatch(command)
+            except Exception as exc:  # a command must never take the app down
+                _log.exception("%s command %s failed", via, command.name)
+                accepted, reason = False, f"{type(exc).__name__}: {exc}"
+            if accepted and isinstance(command, SetCommand):
+                self._actions.record_operator("set", params=dict(command.params))
+            if not accepted:
+                self.refused(command.name, reason)
+            self._exchange(via, "out", "reply", {"accepted": accepted, "reason": reason})
+            return accepted, reason
+
+    async def _dispatch(self, command: Command) -> tuple[bool, str]:
+        actions = self._actions
+        if isinstance(command, SelectCommand):
+            return await self._select(command)
+        if isinstance(command, CancelCommand):
+            return await actions.cancel_and_stop()
+        if isinstance(command, EngageCommand):
+            return await actions.engage()
+        if isinstance(command, DisengageCommand):
+            return await actions.disengage()
+        if isinstance(command, HoldCommand):
+            return await actions.hold("the operator asked to hold")
+        if isinstance(command, SetCommand):
+            return self._set(command)
+        return False, f"unknown command {type(command).__name__}"
+
+    async def _select(self, command: SelectCommand) -> tuple[bool, str]:
+        frame = None
+        if command.frame_ts is not None:
+            frame = self._actions.frame_at_ts(command.frame_ts)
+            if frame is None:
+                return False, "the frame named by frame_ts is no longer kept"
+        latest = frame or self._actions.latest_frame()
+        if latest is None:
+            return False, "no camera frame yet"
+        box = command.box_xywh_px(latest.width_px, latest.height_px)
+        return await self._actions.select_and_wait(box, latest)
+
+    def _set(self, command: SetCommand) -> tuple[bool, str]:
+        controller = self._actions.controller
+        reason = validate_set_params(controller, command.as_dict())
+        if reason is not None:
+            return False, reason
+        for name, value in command.params:
+            controller.set_param(name, value)
+        return True, "set " + ", ".join(f"{k}={v}" for k, v in command.params)
+
+    def _exchange(self, via: str, direction: str, topic: str, payload: Any) -> None:
+        if self._record is not None:
+            self._record(via, direction, topic, payload)
 
 
-async def auto_select(app: FollowApp) -> None:
-    """The demo's operator: select the scenario's target, then engage when allowed."""
-    assert app.source is not None and app.pump is not None
-    truth_for = getattr(app.source, "truth_for", None)
-    if truth_for is None:
-        _log.warning("auto-select needs the sim camera; waiting for an operator instead")
-        return
+def frame_within(frame: Frame | None, t_capture_s: float) -> Frame | None:
+    """``frame`` if it was captured within the select window of ``t_capture_s``."""
+    if frame is None or abs(frame.t_capture_s - t_capture_s) > _SELECT_MAX_AGE_S:
+        return None
+    return frame
+
+
+async def command_loop(handler: CommandHandler, mqtt: Any) -> None:
+    """Answer MQTT commands until cancelled: each is applied, then replied to."""
     while True:
-        frame = app.pump.latest
-        truth = truth_for(frame.index) if frame is not None else None
-        box = getattr(truth, "box_xywh_px", None)
-        if box is not None and getattr(truth, "visible_fraction", 0.0) > 0.8:
-            ok, reason = await app.select_and_wait(box, frame)
-            _log.info("auto-select: %s", reason)
-            if ok:
-                break
-        await asyncio.sleep(0.1)
-    if not app.options.auto_engage:
-        return
-    while app.supervisor.state == FollowState.TRACKING:
-        blocker = app.supervisor.engage_blocker(app.clock())
-        if blocker is None:
-            ok, reason = await app.engage()
-            _log.info("auto-engage: %s", reason)
-            if ok:
-                return
-        await asyncio.sleep(0.1)
-
-
-async def command_loop(app: FollowApp) -> None:
-    from follow.app.commands import handle_command
-    from follow.mqtt.commands import SetCommand
-
-    while True:
-        command = await app.mqtt.next_command(timeout_s=0.5)
+        command = await mqtt.next_command(timeout_s=0.5)
         if command is None:
             continue
-        if app.recorder is not None:
-            app.recorder.record_mqtt("in", command.name, repr(command))
-        accepted, reason = await handle_command(app, command)
-        if accepted and isinstance(command, SetCommand):
-            app._record_operator("set", params=dict(command.params))
+        accepted, reason = await handler.apply(command, "mqtt")
         if accepted:
-            await app.mqtt.accept(command)
+            await mqtt.accept(command)
         else:
-            await app.mqtt.reject(command, reason)
-        if app.recorder is not None:
-            app.recorder.record_mqtt("out", "reply", {"accepted": accepted, "reason": reason})
+            await mqtt.reject(command, reason)

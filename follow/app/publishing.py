@@ -23,6 +23,7 @@ from follow.types import FollowState, Frame
 
 __all__ = [
     "OperatorView",
+    "annotated_jpeg",
     "fmt",
     "preview_jpeg",
     "preview_loop",
@@ -112,15 +113,22 @@ async def preview_loop(view: OperatorView, mqtt: Any, config: MqttConfig) -> Non
 
 
 def preview_jpeg(view: OperatorView, frame: Frame, config: MqttConfig) -> bytes | None:
+    """The MQTT preview: the annotated frame at the ``mqtt`` section's size and quality."""
+    return annotated_jpeg(view, frame, config.preview_width_px, config.preview_jpeg_quality)
+
+
+def annotated_jpeg(
+    view: OperatorView, frame: Frame, width_px: int, jpeg_quality: int
+) -> bytes | None:
     """The frame annotated (box, score, state, command), resized and JPEG-encoded."""
     track = view.live.track
     img = annotate_frame(
         frame.image_bgr, view.state, track.box_xywh if track else None,
         track.score if track else None, view.live.command, view.world_time_s(),
     )  # fmt: skip
-    width = min(config.preview_width_px, frame.width_px)
+    width = min(width_px, frame.width_px)
     img = cv2.resize(img, (width, max(1, round(width * frame.height_px / frame.width_px))))
-    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, config.preview_jpeg_quality])
+    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
     return buf.tobytes() if ok else None
 
 

@@ -2,11 +2,13 @@
 
 Resources are opened in this order and closed in reverse (an ``AsyncExitStack``): the
 sim vehicle (sim only), the flight link, the frame source, the tracking worker, the
-watchdog, the recorder, the MQTT link. The loops then run in one ``asyncio.TaskGroup``:
+watchdog, the recorder, the ground station's camera link, the MQTT link and the operator
+page (``follow.operator_ui``). The loops then run in one ``asyncio.TaskGroup``:
 
 - the control loop (``flight.setpoint_hz``): telemetry, tracker results, the estimator,
   the controller and the safety supervisor, then one setpoint (zero unless FOLLOWING);
-- the command loop: MQTT commands answered ``accepted`` or ``rejected`` with a reason;
+- the command loop: MQTT commands answered ``accepted`` or ``rejected`` with a reason
+  (the page and the ground station hand theirs to the same ``CommandHandler``);
 - the state publisher, the preview publisher and the status line.
 
 Frames never touch the event loop: the frame pump thread hands them to the tracking
@@ -30,8 +32,10 @@ from pathlib import Path
 from typing import Any
 
 from follow import actions as act
-from follow.app import commands, publishing, summary
+from follow.app import publishing, summary
 from follow.app.backends import build_frame_tracker, weights_identity
+from follow.app.commands import CommandHandler, command_loop, frame_within, validate_set_params
+from follow.app.demo_operator import auto_select
 from follow.app.frames import FramePump
 from follow.app.live import LiveState
 from follow.app.metrics import RunMetrics
@@ -46,6 +50,8 @@ from follow.controller import FollowController
 from follow.deadman import DeadManSwitch
 from follow.estimator import TargetEstimator
 from follow.flight_link import FlightLinkError, MavsdkFlightLink
+from follow.frame_time import monotonic_of
+from follow.mqtt.commands import CancelCommand, SelectCommand, SelectionKind
 from follow.safety import SafetySupervisor
 from follow.sources import FrameSource, make_source, pose_from_telemetry
 from follow.types import FlightMode, FollowState, Frame, TargetEstimate, Telemetry, VelocityCommand
@@ -114,6 +120,9 @@ class FollowApp:
         self.faults: collections.deque[str] = collections.deque(maxlen=_MAX_FAULTS)
         self.fault_count = 0
         self._policy_tasks: set[asyncio.Task[Any]] = set()
+        self.commands = CommandHandler(self, self._record_exchange)
+        self.ui: Any = None  # follow.operator_ui.OperatorServer when ui.enabled
+        self._gcs_requests = 0
 
     # ---- test and operator hooks -----------------------------------------------------
 
@@ -158,7 +167,7 @@ class FollowApp:
                     tg.create_task(self._control_loop(), name="control")
                     tg.create_task(self._stopper(), name="stopper")
                     if self.mqtt is not None:
-                        tg.create_task(commands.command_loop(self), name="commands")
+                        tg.create_task(command_loop(self.commands, self.mqtt), name="commands")
                         tg.create_task(self.mqtt.run_state_publisher(self.state_dict))
                         tg.create_task(
                             publishing.preview_loop(self, self.mqtt, self.config.mqtt),
@@ -167,7 +176,13 @@ class FollowApp:
                     if self.options.status_line:
                         tg.create_task(publishing.status_loop(self), name="status")
                     if self.config.sim.select_target and not self.options.wait_select:
-                        tg.create_task(commands.auto_select(self), name="auto-select")
+                        tg.create_task(
+                            auto_select(
+                                self, getattr(self.source, "truth_for", None),
+                                self.options.auto_engage,
+                            ),
+                            name="auto-select",
+                        )  # fmt: skip
             except* _Stop:
                 pass
             finally:
@@ -244,7 +259,7 @@ class FollowApp:
             camera = GcsCameraLink(
                 cfg.gcs_camera,
                 on_select=self._from_thread(self._gcs_select),
-                on_cancel=self._from_thread(self.cancel_and_stop),
+                on_cancel=self._from_thread(self._gcs_cancel),
                 status=self._gcs_status,
                 image_size_px=self._frame_size,
             )
@@ -255,11 +270,22 @@ class FollowApp:
             self.mqtt = MqttLink.from_config(
                 cfg.mqtt,
                 cfg.vehicle_id,
-                validate_set=self._validate_set,
+                validate_set=self.validate_set,
                 on_connection_change=self._on_broker_change,
                 frame_size_px=self._frame_size,
             )
             await stack.enter_async_context(self.mqtt)
+        if cfg.ui.enabled:
+            from follow.operator_ui import OperatorServer
+
+            self.ui = OperatorServer(
+                cfg.ui,
+                self,
+                self.commands,
+                vehicle_id=cfg.vehicle_id,
+                stale_command_s=cfg.mqtt.stale_command_s,
+            )
+            await stack.enter_async_context(self.ui)
 
     def _open_recorder(self, stack: contextlib.ExitStack | contextlib.AsyncExitStack) -> None:
         cfg = self.config.recorder
@@ -324,7 +350,7 @@ class FollowApp:
         """Disengage, then hold or land as configured; never raises."""
         now = self.clock()
         decision = self.supervisor.disengage(now)
-        self._record_operator("disengage", now, reason="shutdown")
+        self.record_operator("disengage", now, reason="shutdown")
         try:
             await self._execute(list(decision.actions))
             self._drain_transitions()
@@ -510,7 +536,7 @@ class FollowApp:
         self._fault("watchdog", f"control loop {lateness_s:.2f} s late; emergency stop: {outcome}")
         if error is not None:
             self._fault("watchdog", f"emergency stop failed: {error}")
-        self._record_operator("watchdog_trip", now)
+        self.record_operator("watchdog_trip", now)
         actions = self.supervisor.on_watchdog_trip(now)
         self.controller.reset()
         self._drain_transitions()
@@ -543,7 +569,7 @@ class FollowApp:
         self.controller.reset()
         self.live.estimate = None
         future = self.worker.select(frame, box_xywh_px)
-        self._record_operator("select", now, frame_index=frame.index, box_xywh_px=box_xywh_px)
+        self.record_operator("select", now, frame_index=frame.index, box_xywh_px=box_xywh_px)
         self._drain_transitions()
         return True, decision.reason, future
 
@@ -559,7 +585,7 @@ class FollowApp:
         except Exception as exc:  # the tracker refused the box: back to IDLE
             now = self.clock()
             self.supervisor.cancel(now)
-            self._record_operator("cancel", now, reason="tracker refused the selection")
+            self.record_operator("cancel", now, reason="tracker refused the selection")
             self._drain_transitions()
             return False, f"tracker refused the selection: {exc}"
         return True, reason
@@ -570,7 +596,7 @@ class FollowApp:
         self.worker.cancel()
         now = self.clock()
         decision = self.supervisor.cancel(now)
-        self._record_operator("cancel", now)
+        self.record_operator("cancel", now)
         self.live.estimate = None
         return decision.accepted, decision.reason, list(decision.actions)
 
@@ -585,7 +611,7 @@ class FollowApp:
         """Start following, or say why not."""
         now = self.clock()
         decision = self.supervisor.engage(now)
-        self._record_operator("engage", now, accepted=decision.accepted, reason=decision.reason)
+        self.record_operator("engage", now, accepted=decision.accepted, reason=decision.reason)
         await self._execute(list(decision.actions))
         self._drain_transitions()
         return decision.accepted, decision.reason
@@ -594,7 +620,7 @@ class FollowApp:
         """Stop following (keep tracking)."""
         now = self.clock()
         decision = self.supervisor.disengage(now)
-        self._record_operator("disengage", now)
+        self.record_operator("disengage", now)
         await self._execute(list(decision.actions))
         self._drain_transitions()
         return decision.accepted, decision.reason
@@ -603,7 +629,7 @@ class FollowApp:
         """Stop following and hold the vehicle on the app's own policy (recorded)."""
         now = self.clock()
         decision = self.supervisor.hold(now, reason)
-        self._record_operator("hold", now, reason=reason)
+        self.record_operator("hold", now, reason=reason)
         await self._execute(list(decision.actions))
         self._drain_transitions()
         return decision.accepted, decision.reason
@@ -626,13 +652,16 @@ class FollowApp:
 
         return call
 
+    def _gcs_request_id(self) -> str:
+        self._gcs_requests += 1
+        return f"gcs-{self._gcs_requests}"
+
     async def _gcs_select(self, box_norm: tuple[float, float, float, float]) -> tuple[bool, str]:
-        frame = self.latest_frame()
-        if frame is None:
-            return False, "no camera frame yet"
-        x, y, w, h = box_norm
-        box = (x * frame.width_px, y * frame.height_px, w * frame.width_px, h * frame.height_px)
-        return await self.select_and_wait(box, frame)
+        command = SelectCommand(self._gcs_request_id(), SelectionKind.BOX, box_norm, True)
+        return await self.commands.apply(command, "gcs")
+
+    async def _gcs_cancel(self) -> tuple[bool, str]:
+        return await self.commands.apply(CancelCommand(self._gcs_request_id()), "gcs")
 
     def _gcs_status(self) -> Any:
         from follow.gcs_camera import TrackingStatus
@@ -645,10 +674,36 @@ class FollowApp:
         fw, fh = frame.width_px, frame.height_px
         return TrackingStatus(active=True, box_norm=(x / fw, y / fh, w / fw, h / fh))
 
-    def _validate_set(self, params: dict[str, Any]) -> str | None:
-        from follow.app.commands import validate_set_params
+    # ---- what operators' commands and pages use ----------------------------------------
 
-        return validate_set_params(self, params)
+    def validate_set(self, params: dict[str, Any]) -> str | None:
+        """Why ``set`` with ``params`` would be refused, or None (nothing is applied)."""
+        return validate_set_params(self.controller, params)
+
+    def frame_at_ts(self, frame_ts: float) -> Frame | None:
+        """The kept frame an operator named by its ``frame_ts`` (None: no longer kept)."""
+        if self.pump is None:
+            return None
+        t_capture_s = monotonic_of(frame_ts)
+        return frame_within(self.pump.frame_near(t_capture_s), t_capture_s)
+
+    def engage_blocker(self) -> str | None:
+        """Why engaging would be refused now, or None."""
+        return self.supervisor.engage_blocker(self.clock())
+
+    def frame_jpeg(self, frame: Frame, width_px: int, jpeg_quality: int) -> bytes | None:
+        """``frame`` annotated (box, score, state, command) as a JPEG."""
+        return publishing.annotated_jpeg(self, frame, width_px, jpeg_quality)
+
+    def param_inputs(self) -> list[Any]:
+        """The controller parameters an operator page offers, with their bounds."""
+        from follow.operator_ui.params import param_inputs
+
+        return list(param_inputs(self.controller.config, self.controller.safety))
+
+    def _record_exchange(self, via: str, direction: str, topic: str, payload: Any) -> None:
+        if self.recorder is not None:
+            self.recorder.record_event(via, direction=direction, topic=topic, payload=payload)
 
     def _on_broker_change(self, connected: bool) -> None:
         _log.info("MQTT broker %s", "connected" if connected else "lost")
@@ -663,13 +718,16 @@ class FollowApp:
 
     def state_dict(self) -> dict[str, Any]:
         """The published state (see ``follow.app.publishing.state_dict``)."""
-        return publishing.state_dict(
-            self.supervisor.snapshot(self.clock()),
-            self.live,
-            self.worker.stats() if self.worker else None,
-            self.faults,
-            self.fault_count,
-        )
+        return {
+            **publishing.state_dict(
+                self.supervisor.snapshot(self.clock()),
+                self.live,
+                self.worker.stats() if self.worker else None,
+                self.faults,
+                self.fault_count,
+            ),
+            "last_refusal": self.commands.last_refusal,
+        }
 
     def latest_frame(self) -> Frame | None:
         """The newest camera frame (None before the first)."""
@@ -731,7 +789,7 @@ class FollowApp:
             camera_size_px=[frame.width_px, frame.height_px] if frame is not None else None,
         )
 
-    def _record_operator(self, action: str, t_s: float | None = None, **fields: Any) -> None:
+    def record_operator(self, action: str, t_s: float | None = None, **fields: Any) -> None:
         """Record an operator action at ``t_s``, the time given to the supervisor."""
         if self.recorder is not None:
             t = self.clock() if t_s is None else t_s

@@ -1,4 +1,4 @@
-"""``follow select|engage|disengage|cancel|status``: the operator's commands over MQTT.
+"""``follow select|engage|disengage|hold|cancel|status``: the operator's commands over MQTT.
 
 Each command publishes to ``<prefix>/<vehicle_id>/cmd/<name>`` with a fresh
 ``request_id``, waits for the matching reply and prints it as JSON. Exit status:
@@ -64,7 +64,7 @@ def _add_connection_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers: Any) -> None:
-    """Add the ``select``, ``engage``, ``disengage``, ``cancel`` and ``status`` subcommands."""
+    """Add the operator subcommands: select, engage, disengage, hold, cancel, status."""
     p = subparsers.add_parser("select", help="select the target by a box or a point")
     target = p.add_mutually_exclusive_group(required=True)
     target.add_argument("--box", type=_numbers(4), metavar="X,Y,W,H", help="box in pixels")
@@ -83,6 +83,7 @@ def register(subparsers: Any) -> None:
     for name, text in (
         ("engage", "start following the selected target"),
         ("disengage", "stop following (hold), keep the target"),
+        ("hold", "stop following and hold the vehicle (state HOLD); engage to go on"),
         ("cancel", "drop the target"),
     ):
         q = subparsers.add_parser(name, help=text)

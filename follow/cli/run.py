@@ -44,6 +44,14 @@ def register(subparsers: Any) -> None:
         action="store_true",
         help="wait for an operator's MQTT select instead of selecting by itself",
     )
+    p.add_argument(
+        "--ui-port",
+        type=int,
+        default=None,
+        metavar="PORT",
+        help="serve the operator page on this port (sets ui.enabled and ui.port; it binds "
+        "ui.host, 127.0.0.1 by default)",
+    )
     p.add_argument("--no-video", action="store_true", help="do not write the annotated MP4")
     p.add_argument("--no-status", action="store_true", help="no live status line")
     p.set_defaults(handler=_run)
@@ -54,12 +62,16 @@ def _user_problem(exc: BaseException) -> str | None:
     a missing file or weights, a refused arm), or None for a bug (keep the traceback)."""
     from follow.flight_link import FlightLinkError
     from follow.mqtt import MqttLinkError
+    from follow.operator_ui.access import OperatorUiError
     from sim.scenario import ScenarioError
     from tracker.errors import TrackerError
 
     if isinstance(exc, BaseExceptionGroup) and len(exc.exceptions) == 1:
         return _user_problem(exc.exceptions[0])
-    user_errors = (FlightLinkError, MqttLinkError, ScenarioError, TrackerError, FileNotFoundError)
+    user_errors = (
+        FlightLinkError, MqttLinkError, OperatorUiError, ScenarioError, TrackerError,
+        FileNotFoundError,
+    )  # fmt: skip
     if isinstance(exc, user_errors):
         return str(exc)
     return None
@@ -69,7 +81,10 @@ def _run(args: argparse.Namespace) -> int:
     from follow.app.runtime import AppOptions, FollowApp
     from follow.config import load_config_or_exit
 
-    config = load_config_or_exit(args.config, args.overrides)
+    overrides = list(args.overrides)
+    if args.ui_port is not None:
+        overrides += ["ui.enabled=true", f"ui.port={args.ui_port}"]
+    config = load_config_or_exit(args.config, overrides)
     if args.wait_select and not config.mqtt.enabled:
         _log.warning("--wait-select without mqtt.enabled: nobody can select; enabling MQTT")
         config = config.model_copy(

@@ -47,6 +47,7 @@ from follow.config.tracker import (
     SiamAPNTrackerConfig,
     TrackerBackendConfig,
 )
+from follow.config.ui import UiConfig, is_loopback_host
 
 __all__ = [
     "DEFAULT_CONFIG_PATH",
@@ -74,10 +75,12 @@ __all__ = [
     "SimSourceConfig",
     "SourceConfig",
     "TrackerBackendConfig",
+    "UiConfig",
     "YawAxisConfig",
     "add_config_arguments",
     "config_digest",
     "exit_on_config_error",
+    "is_loopback_host",
     "load_config",
     "load_config_or_exit",
     "parse_override",

@@ -16,6 +16,7 @@ from follow.config.safety import SafetyConfig
 from follow.config.sim import SimConfig
 from follow.config.source import SimSourceConfig, SourceConfig
 from follow.config.tracker import OracleTrackerConfig, TrackerBackendConfig
+from follow.config.ui import UiConfig
 
 __all__ = ["AppConfig"]
 
@@ -52,6 +53,7 @@ class AppConfig(Section):
     gcs_camera: GcsCameraConfig = Field(
         default_factory=GcsCameraConfig, description="MAVLink camera for a ground station."
     )
+    ui: UiConfig = Field(default_factory=UiConfig, description="The operator page.")
 
     @model_validator(mode="after")
     def _consistent(self) -> AppConfig:

@@ -26,6 +26,7 @@ __all__ = [
     "CommandErrorKind",
     "DisengageCommand",
     "EngageCommand",
+    "HoldCommand",
     "SelectCommand",
     "SelectionKind",
     "SetCommand",
@@ -159,6 +160,14 @@ class DisengageCommand:
 
 
 @dataclass(frozen=True)
+class HoldCommand:
+    """Stop following and hold the vehicle where it is (HOLD); re-engage to go on."""
+
+    request_id: str
+    name: str = "hold"
+
+
+@dataclass(frozen=True)
 class SetCommand:
     """Set runtime parameters: ``params`` is a sorted tuple of ``(name, value)`` pairs."""
 
@@ -171,7 +180,9 @@ class SetCommand:
         return dict(self.params)
 
 
-Command = SelectCommand | CancelCommand | EngageCommand | DisengageCommand | SetCommand
+Command = (
+    SelectCommand | CancelCommand | EngageCommand | DisengageCommand | HoldCommand | SetCommand
+)
 
 _COMMON_FIELDS = frozenset({"v", "request_id", "auth"})  # auth: follow.mqtt.signing
 _SELECT_TARGET_FIELDS = ("box_px", "box_norm", "point_px", "point_norm")
@@ -180,6 +191,7 @@ _ALLOWED_FIELDS: dict[str, frozenset[str]] = {
     "cancel": _COMMON_FIELDS,
     "engage": _COMMON_FIELDS,
     "disengage": _COMMON_FIELDS,
+    "hold": _COMMON_FIELDS,
     "set": _COMMON_FIELDS | {"params"},
 }
 
@@ -354,6 +366,8 @@ def _build(
         return CancelCommand(request_id)
     if command == "engage":
         return EngageCommand(request_id)
+    if command == "hold":
+        return HoldCommand(request_id)
     return DisengageCommand(request_id)
 
 

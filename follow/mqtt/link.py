@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 import aiomqtt
 from paho.mqtt.subscribeoptions import SubscribeOptions
 
+from follow.frame_time import frame_ts_of, monotonic_of
 from follow.mqtt.commands import (
     Command,
     CommandError,
@@ -160,11 +161,11 @@ class MqttLink:
 
     def frame_ts_of(self, t_monotonic_s: float) -> float:
         """A frame's capture time (monotonic) as a ``frame_ts`` on the link's clock."""
-        return self._clock_s() - (time.monotonic() - t_monotonic_s)
+        return frame_ts_of(t_monotonic_s, self._clock_s)
 
     def monotonic_of(self, frame_ts: float) -> float:
         """A ``frame_ts`` from an operator back on the monotonic clock."""
-        return time.monotonic() - (self._clock_s() - frame_ts)
+        return monotonic_of(frame_ts, self._clock_s)
 
     # ---- commands and replies --------------------------------------------------
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 __all__ = ["COMMAND_NAMES", "Topics"]
 
-COMMAND_NAMES = ("select", "cancel", "engage", "disengage", "set")
+COMMAND_NAMES = ("select", "cancel", "engage", "disengage", "hold", "set")
 
 
 @dataclass(frozen=True)

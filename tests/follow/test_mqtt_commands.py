@@ -12,6 +12,7 @@ from follow.mqtt.commands import (
     CommandErrorKind,
     DisengageCommand,
     EngageCommand,
+    HoldCommand,
     SelectCommand,
     SelectionKind,
     SetCommand,
@@ -57,7 +58,12 @@ def test_select_point_becomes_clipped_square() -> None:
 
 @pytest.mark.parametrize(
     ("suffix", "cls"),
-    [("cancel", CancelCommand), ("engage", EngageCommand), ("disengage", DisengageCommand)],
+    [
+        ("cancel", CancelCommand),
+        ("engage", EngageCommand),
+        ("disengage", DisengageCommand),
+        ("hold", HoldCommand),
+    ],
 )
 def test_simple_commands(suffix: str, cls: type) -> None:
     cmd = _parse(suffix, _payload())
