@@ -141,12 +141,12 @@ class SafetySupervisor:
         self._to(FollowState.IDLE, now_s, "target cancelled")
         return Decision(True, "target cancelled", tuple(actions))
 
-    def disengage(self, now_s: float) -> Decision:
+    def disengage(self, now_s: float, reason: str = "disengaged by the operator") -> Decision:
         """Stop following; keep tracking."""
         if self.state not in _ENGAGED:
             return Decision(True, "not engaged")
         actions = self._stop_actions("disengaged")
-        self._to(FollowState.TRACKING, now_s, "disengaged by the operator")
+        self._to(FollowState.TRACKING, now_s, reason)
         return Decision(True, "disengaged", tuple(actions))
 
     def hold(self, now_s: float, reason: str) -> Decision:
@@ -187,6 +187,8 @@ class SafetySupervisor:
         tel = self._telemetry
         if tel is None or not now_s - self._telemetry_s <= c.telemetry_timeout_s:
             return "no current telemetry"
+        if tel.invalid:
+            return f"telemetry invalid: non-finite {tel.invalid}"
         if not tel.connected:
             return "flight link not connected"
         if not tel.health_ok:
@@ -244,6 +246,8 @@ class SafetySupervisor:
         yielded = self._modes.observe(telemetry.flight_mode)
         if not telemetry.connected:
             return self._link_lost(now_s)
+        if telemetry.invalid and self.state in _ENGAGED:
+            return self._hold(now_s, f"telemetry invalid: non-finite {telemetry.invalid}")
         mode = telemetry.flight_mode
         if self._hold_on_reconnect:
             self._hold_on_reconnect = False
@@ -327,6 +331,7 @@ class SafetySupervisor:
         if (
             self.state != FollowState.FOLLOWING
             or telemetry is None
+            or telemetry.invalid
             or not math.isfinite(now_s)
             or not now_s - self._telemetry_s <= self.config.telemetry_timeout_s
         ):
@@ -395,7 +400,7 @@ class SafetySupervisor:
     def _pilot_took_over(self, tel: Telemetry, now_s: float) -> list[Action]:
         self._offboard_active = False
         self._abort_pending = False
-        reason = f"pilot took over (mode {tel.flight_mode.value})"
+        reason = f"pilot or failsafe took over (mode {tel.flight_mode.value})"
         self._to(FollowState.HOLD, now_s, reason)
         return [StopSetpoints(reason)]
 

@@ -141,6 +141,7 @@ class Telemetry:
     battery_voltage_v: float = 0.0
     t_position_s: float = 0.0  # monotonic time of the last local position/velocity update
     t_attitude_s: float = 0.0  # monotonic time of the last attitude update
+    invalid: str = ""  # streams whose newest item was not finite ("attitude", "position")
 
     @property
     def height_m(self) -> float:

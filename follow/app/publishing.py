@@ -105,7 +105,11 @@ async def preview_loop(view: OperatorView, mqtt: Any, config: MqttConfig) -> Non
         frame = view.latest_frame()
         if frame is None or not mqtt.connected:
             continue
-        jpeg = await asyncio.to_thread(preview_jpeg, view, frame, config)
+        try:
+            jpeg = await asyncio.to_thread(preview_jpeg, view, frame, config)
+        except Exception:  # a bad frame or box must never end the run
+            _log.exception("preview of frame %d failed; skipped", frame.index)
+            continue
         if jpeg is not None:
             await mqtt.publish_preview(
                 jpeg, mqtt.frame_ts_of(frame.t_capture_s), frame.width_px, frame.height_px

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 from pathlib import Path
 
 import cv2
@@ -25,6 +26,23 @@ _STATE_COLOURS_BGR = {
 }
 
 
+def _drawable_box(
+    box_xywh_px: tuple[float, float, float, float] | None, width_px: int, height_px: int
+) -> tuple[int, int, int, int] | None:
+    """The box in whole pixels, clipped to a band around the image; None when it has no
+    finite, positive size (a failing tracker's box is not drawn, and never raises)."""
+    if box_xywh_px is None or not all(math.isfinite(v) for v in box_xywh_px):
+        return None
+    x, y, bw, bh = box_xywh_px
+    if bw <= 0 or bh <= 0:
+        return None
+    x0 = int(min(max(x, -width_px), 2 * width_px))
+    y0 = int(min(max(y, -height_px), 2 * height_px))
+    x1 = int(min(max(x + bw, -width_px), 2 * width_px))
+    y1 = int(min(max(y + bh, -height_px), 2 * height_px))
+    return (x0, y0, max(1, x1 - x0), max(1, y1 - y0))
+
+
 def annotate_frame(
     image_bgr: np.ndarray,
     state: FollowState,
@@ -38,8 +56,9 @@ def annotate_frame(
     colour = _STATE_COLOURS_BGR[state]
     h, w = img.shape[:2]
     cv2.drawMarker(img, (w // 2, h // 2), (255, 255, 255), cv2.MARKER_CROSS, 16, 1)
-    if box_xywh_px is not None:
-        x, y, bw, bh = (round(v) for v in box_xywh_px)
+    box = _drawable_box(box_xywh_px, w, h)
+    if box is not None:
+        x, y, bw, bh = box
         cv2.rectangle(img, (x, y), (x + bw, y + bh), colour, 2)
         if score is not None:
             cv2.putText(

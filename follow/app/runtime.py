@@ -24,6 +24,7 @@ import collections
 import contextlib
 import gc
 import logging
+import math
 import signal
 import time
 from collections.abc import Callable
@@ -98,6 +99,7 @@ class FollowApp:
         self.stop_event = asyncio.Event()
         self.ready = asyncio.Event()
         self.vehicle: Any = None  # sim.autopilot.SimVehicle when run in-process
+        self.vehicle_process: Any = None  # SimVehicleProcess when the sim vehicle is a child
         self.scenario: Any = None
         self.link: MavsdkFlightLink | None = None
         self.source: FrameSource | None = None
@@ -123,6 +125,8 @@ class FollowApp:
         self.commands = CommandHandler(self, self._record_exchange)
         self.ui: Any = None  # follow.operator_ui.OperatorServer when ui.enabled
         self._gcs_requests = 0
+        self._recorder_fault = False
+        self._fault_logged_s: dict[str, float] = {}
 
     # ---- test and operator hooks -----------------------------------------------------
 
@@ -187,7 +191,17 @@ class FollowApp:
                 pass
             finally:
                 await self._shutdown_flight()
+                await self._publish_final_state()
         return self._finish()
+
+    async def _publish_final_state(self) -> None:
+        """The state after the shutdown (its transitions), before the link says offline."""
+        if self.mqtt is None or not self.mqtt.connected:
+            return
+        try:
+            await self.mqtt.publish_state(self.state_dict())
+        except Exception as exc:  # a failing broker must not spoil the shutdown
+            _log.warning("final state not published: %s", exc)
 
     async def _open(self, stack: contextlib.AsyncExitStack) -> None:
         cfg = self.config
@@ -211,7 +225,7 @@ class FollowApp:
         elif cfg.sim.run_vehicle:
             from follow.app.sim_vehicle_process import SimVehicleProcess
 
-            stack.enter_context(
+            self.vehicle_process = stack.enter_context(
                 SimVehicleProcess(
                     cfg.sim.scenario,
                     cfg.sim.api_port,
@@ -349,7 +363,8 @@ class FollowApp:
     async def _shutdown_flight(self) -> None:
         """Disengage, then hold or land as configured; never raises."""
         now = self.clock()
-        decision = self.supervisor.disengage(now)
+        why = f"shutdown: {self._stop_reason}" if self._stop_reason else "shutdown"
+        decision = self.supervisor.disengage(now, why)
         self.record_operator("disengage", now, reason="shutdown")
         try:
             await self._execute(list(decision.actions))
@@ -454,6 +469,10 @@ class FollowApp:
         self.deadman.beat(self.clock())
         for failure in self.worker.pop_failures():
             self._fault("tracker", failure)
+        if self.recorder is not None and self.recorder.stopped and not self._recorder_fault:
+            self._recorder_fault = True  # the flight goes on; the operator must know
+            stats = self.recorder.stats()
+            self._fault("recorder", f"recording stopped ({stats.stop_reason}): {stats.stop_detail}")
         if self.recorder is not None:
             self.recorder.record_telemetry(tel, t_s=now)
             self._record_tick(now, dt_s, tel, consumed, estimate, frame)
@@ -803,8 +822,15 @@ class FollowApp:
             _log.info("state %s -> %s (%s)", tr.from_state.value, tr.to_state.value, tr.reason)
 
     def _fault(self, where: str, detail: str) -> None:
-        """Log, publish (the state's ``faults``) and record a fault; on the loop only."""
-        _log.error("%s: %s", where, detail)
+        """Log, publish (the state's ``faults``) and record a fault; on the loop only.
+
+        Every fault is counted, published and recorded; the log gets at most one line a
+        second from each source (a tracker failing on every frame must not flood it).
+        """
+        now = time.monotonic()
+        if now - self._fault_logged_s.get(where, -math.inf) >= 1.0:
+            self._fault_logged_s[where] = now
+            _log.error("%s: %s", where, detail)
         self.faults.append(f"{where}: {detail}")
         self.fault_count += 1
         if self.recorder is not None:

@@ -53,6 +53,19 @@ class SimVehicleProcess:
         _log.info("sim vehicle started as process %d", self.proc.pid)
         return self
 
+    @property
+    def pid(self) -> int | None:
+        """The child's process id (None before it started)."""
+        return self.proc.pid if self.proc is not None else None
+
+    def restart(self) -> None:
+        """Kill the child (a crashed SITL) and start a fresh one on the same ports: it
+        comes back disarmed on the ground, as a rebooted autopilot does."""
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(timeout=5.0)
+        self.__enter__()
+
     def __exit__(self, *exc: object) -> None:
         proc = self.proc
         if proc is None or proc.poll() is not None:

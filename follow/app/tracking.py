@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import logging
+import math
 import statistics
 import threading
 import time
@@ -79,6 +80,24 @@ class _Select:
     frame: Frame
     box_xywh_px: tuple[float, float, float, float]
     future: concurrent.futures.Future[int]
+
+
+def implausible_box(
+    box_xywh: tuple[float, float, float, float], width_px: int, height_px: int
+) -> str | None:
+    """Why a tracker's box cannot be a target in a ``width_px`` x ``height_px`` frame (not
+    finite, no size, larger than twice the frame, or centred off the frame), or None."""
+    x, y, w, h = box_xywh
+    if not all(math.isfinite(v) for v in box_xywh):
+        return f"non-finite box {box_xywh}"
+    if w <= 0 or h <= 0:
+        return f"box of size {w:g}x{h:g}"
+    if w > 2 * width_px or h > 2 * height_px:
+        return f"box {w:g}x{h:g} px larger than twice the frame"
+    cx, cy = x + w / 2, y + h / 2
+    if not (0 <= cx <= width_px and 0 <= cy <= height_px):
+        return f"box centred off the frame at ({cx:g}, {cy:g})"
+    return None
 
 
 def _box4(box: tuple[float, ...] | list[float] | np.ndarray) -> tuple[float, float, float, float]:
@@ -218,6 +237,20 @@ class TrackingWorker:
                 self._failures += 1
                 if len(self._failure_notes) < _MAX_FAILURE_NOTES:
                     self._failure_notes.append(f"update failed on frame {frame.index}: {exc!r}")
+            t1 = self._clock()
+            if generation == self._generation:  # a failed frame is a lost frame, at once
+                self.results.put(
+                    TrackUpdate(
+                        generation=generation,
+                        frame_index=frame.index,
+                        t_capture_s=frame.t_capture_s,
+                        t_result_s=t1,
+                        box_xywh=(math.nan, math.nan, math.nan, math.nan),
+                        score=0.0,
+                        lost=True,
+                        infer_ms=(t1 - t0) * 1000.0,
+                    )
+                )
             return
         t1 = self._clock()
         if generation != self._generation:
@@ -225,15 +258,24 @@ class TrackingWorker:
         self._infer_ms.append((t1 - t0) * 1000.0)
         self._done_t.append(t1)
         self._updates += 1
+        box, score, lost = _box4(result.box_xywh), float(result.score), bool(result.lost)
+        implausible = implausible_box(box, frame.width_px, frame.height_px)
+        if implausible is not None or not math.isfinite(score):
+            with self._lock:
+                self._failures += 1
+                if len(self._failure_notes) < _MAX_FAILURE_NOTES:
+                    why = implausible or f"score {score}"
+                    self._failure_notes.append(f"frame {frame.index}: {why}: treated as lost")
+            score, lost = 0.0, True
         self.results.put(
             TrackUpdate(
                 generation=generation,
                 frame_index=frame.index,
                 t_capture_s=frame.t_capture_s,
                 t_result_s=t1,
-                box_xywh=_box4(result.box_xywh),
-                score=float(result.score),
-                lost=bool(result.lost),
+                box_xywh=box,
+                score=score,
+                lost=lost,
                 infer_ms=(t1 - t0) * 1000.0,
             )
         )

@@ -87,10 +87,11 @@ class SafetyConfig(Section):
         default=2.0, gt=0.0, le=60.0, description="No frame for this long: HOLD (s)."
     )
     telemetry_timeout_s: float = Field(
-        default=1.0,
+        default=0.5,
         gt=0.0,
         le=30.0,
-        description="No telemetry for this long: the link is lost (s).",
+        description="No position or attitude for this long: the link is lost, HOLD (s). "
+        "Telemetry comes at flight.telemetry_hz, so 0.5 s is many missed samples.",
     )
     watchdog_deadline_s: float = Field(
         default=0.3,

@@ -3,7 +3,9 @@
 Each ``on_*`` method takes one item of a MAVSDK telemetry stream (read by attribute
 name only, so tests can pass plain namespaces) and the monotonic receive time.
 Non-finite numbers are ignored (MAVSDK reports NaN for fields it has not seen), so
-the snapshot keeps the last finite value.
+the snapshot keeps the last finite value. Position and attitude are what the safety
+checks judge: an item of theirs with a non-finite value is not fresh (its time is not
+stamped) and names the stream in ``Telemetry.invalid`` until a finite item comes.
 """
 
 from __future__ import annotations
@@ -53,28 +55,42 @@ class TelemetryFold:
         with self._lock:
             return self._t_s
 
+    def _judged(self, stream: str, now_s: float, stamp: str, **values: float) -> None:
+        """Set a judged stream's values; stamp its time only when all are finite."""
+        finite = all(math.isfinite(v) for v in values.values())
+        with self._lock:
+            flags = set(filter(None, str(self._values.get("invalid", "")).split(",")))
+            (flags.discard if finite else flags.add)(stream)
+            self._values["invalid"] = ",".join(sorted(flags))
+        if finite:
+            self._set(now_s, **values, **{stamp: now_s})
+        else:
+            self._set(now_s, **values)  # the finite fields still update
+
     def on_position_velocity_ned(self, item: Any, now_s: float) -> None:
         """LOCAL_POSITION_NED: position and velocity in the local NED frame."""
         p, v = item.position, item.velocity
-        self._set(
+        self._judged(
+            "position",
             now_s,
+            "t_position_s",
             north_m=float(p.north_m),
             east_m=float(p.east_m),
             down_m=float(p.down_m),
             vel_north_m_s=float(v.north_m_s),
             vel_east_m_s=float(v.east_m_s),
             vel_down_m_s=float(v.down_m_s),
-            t_position_s=now_s,
         )
 
     def on_attitude_euler(self, item: Any, now_s: float) -> None:
         """ATTITUDE as roll, pitch, yaw in degrees."""
-        self._set(
+        self._judged(
+            "attitude",
             now_s,
+            "t_attitude_s",
             roll_deg=float(item.roll_deg),
             pitch_deg=float(item.pitch_deg),
             yaw_deg=float(item.yaw_deg),
-            t_attitude_s=now_s,
         )
 
     def on_position(self, item: Any, now_s: float) -> None:

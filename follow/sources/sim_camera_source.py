@@ -18,12 +18,23 @@ import time
 from collections.abc import Callable
 from typing import Any, Protocol
 
+import numpy as np
+
 from follow.config import SimSourceConfig
 from follow.geometry import Pose
 from follow.sources.base import ThreadedSlotSource
 from follow.types import Frame, Telemetry
 
-__all__ = ["PoseProvider", "Renderer", "SimCameraSource", "pose_from_telemetry"]
+__all__ = [
+    "CAMERA_FAULTS",
+    "PoseProvider",
+    "Renderer",
+    "SimCameraSource",
+    "pose_from_telemetry",
+]
+
+CAMERA_FAULTS = ("stall", "blank", "corrupt")
+"""What the sim camera can play of a failing real one: no frames, black frames, noise."""
 
 _log = logging.getLogger(__name__)
 
@@ -81,6 +92,16 @@ class SimCameraSource(ThreadedSlotSource):
         self.render_errors = 0
         self.waits_for_pose = 0
         self.last_render_s = 0.0
+        self._fault: str | None = None
+        self._noise = np.random.default_rng(0)
+
+    def inject_fault(self, fault: str | None) -> None:
+        """Play a failing camera from now on: ``stall`` (no frames), ``blank`` (black
+        frames) or ``corrupt`` (noise frames); None ends it. Faulty frames have no truth."""
+        if fault is not None and fault not in CAMERA_FAULTS:
+            raise ValueError(f"camera fault must be one of {CAMERA_FAULTS}, got {fault!r}")
+        self._fault = fault
+        _log.warning("sim camera fault: %s", fault or "cleared")
 
     def start(self) -> None:
         """Build the renderer (if not given) and start the render thread.
@@ -126,7 +147,9 @@ class SimCameraSource(ThreadedSlotSource):
         next_due = time.monotonic()
         while not self._stop.is_set():
             sample = self._pose_provider()
-            if sample is None:
+            if self._fault == "stall":
+                pass
+            elif sample is None:
                 self.waits_for_pose += 1
             else:
                 self._render(*sample)
@@ -147,11 +170,17 @@ class SimCameraSource(ThreadedSlotSource):
             _log.exception("sim camera render failed at t=%.3f", t_s)
             return
         self.last_render_s = time.monotonic() - t0
+        image, truth = rendered.image_bgr, rendered.truth
+        if self._fault == "blank":
+            image, truth = np.zeros_like(image), None
+        elif self._fault == "corrupt":
+            image = self._noise.integers(0, 256, image.shape, dtype=np.uint8)
+            truth = None
         # The truth is stored before the frame is published, so a consumer that sees
         # the frame always finds its truth.
         with self._truth_lock:
             index = self._slot.count
-            self._truths[index] = rendered.truth
+            self._truths[index] = truth
             while len(self._truths) > _TRUTH_HISTORY:
                 self._truths.popitem(last=False)
-        self._slot.put(rendered.image_bgr, t0)
+        self._slot.put(image, t0)

@@ -32,6 +32,13 @@ class Battery:
         self._consumed_mah = 0.0
         self._current_a = 0.3
 
+    def drain(self, dt_s: float, full_drain_s: float, min_frac: float) -> None:
+        """Extra drain, as PX4 SITL's SIM_BAT_DRAIN: a full pack in ``full_drain_s``
+        seconds, never below ``min_frac`` remaining."""
+        floor_mah = self._capacity_mah * (1.0 - min_frac)
+        step_mah = self._capacity_mah * dt_s / full_drain_s
+        self._consumed_mah = max(self._consumed_mah, min(floor_mah, self._consumed_mah + step_mah))
+
     def step(self, dt_s: float, motors_on: bool, in_air: bool, speed_m_s: float) -> None:
         """Draw current for ``dt_s`` seconds in the given flight condition."""
         if not motors_on:

@@ -73,6 +73,8 @@ class Commander:
         self._setpoint: OffboardSetpoint | None = None
         self._setpoint_t_s = -math.inf
         self._offboard_failsafe = False  # in a failsafe mode entered from offboard
+        self._battery_level = "ok"
+        self.battery_failsafes = 0
         self._next_failsafe_check_s = 0.0
         self._hold_point: tuple[float, float, float] | None = None
         self._hold_yaw_rad = start.yaw_rad
@@ -214,8 +216,37 @@ class Commander:
         self.battery.step(
             dt_s, self.armed, self.in_air, math.hypot(s.vel_north_m_s, s.vel_east_m_s)
         )
+        drain_s = self.params.get("SIM_BAT_DRAIN")
+        if drain_s > 0 and self.armed:
+            self.battery.drain(dt_s, drain_s, self.params.get("SIM_BAT_MIN_PCT") / 100.0)
+        if self.armed and self.in_air:
+            self._check_battery()
         if len(self.mode_log) > 64:
             del self.mode_log[:-32]
+
+    def _check_battery(self) -> None:
+        """PX4's low-battery failsafe (COM_LOW_BAT_ACT): 0 warns only; 1 returns at
+        BAT_CRIT_THR; 2 lands at BAT_EMERGEN_THR; 3 returns at critical, lands at emergency.
+        Entered once per level, from any mode; a pilot may take over again after it."""
+        remaining = self.battery.state().remaining_frac
+        action = self.params.get_int("COM_LOW_BAT_ACT")
+        level = (
+            "emergency" if remaining <= self.params.get("BAT_EMERGEN_THR")
+            else "critical" if remaining <= self.params.get("BAT_CRIT_THR")
+            else "low" if remaining <= self.params.get("BAT_LOW_THR")
+            else "ok"
+        )  # fmt: skip
+        if level == self._battery_level:
+            return
+        self._battery_level = level
+        target = None
+        if level == "critical" and action in (1, 3):
+            target = Px4Mode.RTL
+        elif level == "emergency" and action in (2, 3):
+            target = Px4Mode.LAND
+        if target is not None and self.mode is not target:
+            self._set_mode(target)
+            self.battery_failsafes += 1
 
     def _check_failsafe(self) -> None:
         if self.t_s < self._next_failsafe_check_s:

@@ -42,7 +42,11 @@ class ParamSpec:
 
 
 DEFAULT_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("BAT_CRIT_THR", 0.07),
+    ParamSpec("BAT_EMERGEN_THR", 0.05),
+    ParamSpec("BAT_LOW_THR", 0.15),
     ParamSpec("COM_DISARM_LAND", 2.0),
+    ParamSpec("COM_LOW_BAT_ACT", 3, is_int=True),
     ParamSpec("COM_DISARM_PRFLT", 10.0),
     ParamSpec("COM_OBL_RC_ACT", 0, is_int=True),
     ParamSpec("COM_OF_LOSS_T", 1.0),
@@ -62,6 +66,12 @@ DEFAULT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("NAV_RCL_ACT", 2, is_int=True),
     ParamSpec("RTL_DESCEND_ALT", 30.0),
     ParamSpec("RTL_RETURN_ALT", 60.0),
+    # The sim's own, as in PX4 SITL: SIM_BAT_DRAIN > 0 drains a full battery in that many
+    # seconds (PX4's simulator does the same), down to SIM_BAT_MIN_PCT; SIM_ATT_NAN = 1
+    # sends NaN in ATTITUDE (a failing estimator), for fault tests.
+    ParamSpec("SIM_ATT_NAN", 0, is_int=True),
+    ParamSpec("SIM_BAT_DRAIN", 0.0),
+    ParamSpec("SIM_BAT_MIN_PCT", 0.0),
     ParamSpec("SYS_AUTOSTART", 10040, is_int=True),
 )
 

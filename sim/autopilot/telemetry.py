@@ -62,6 +62,7 @@ class Snapshot:
     origin_lat_deg: float
     origin_lon_deg: float
     origin_alt_amsl_m: float
+    attitude_nan: bool = False
 
 
 def ned_to_global(
@@ -154,6 +155,9 @@ def _local_position(snap: Snapshot) -> object:
 
 def _attitude(snap: Snapshot) -> object:
     s = snap.state
+    if snap.attitude_nan:  # SIM_ATT_NAN: a failing estimator's attitude
+        nan = math.nan
+        return mavlink.MAVLink_attitude_message(_boot_ms(snap), nan, nan, nan, nan, nan, nan)
     return mavlink.MAVLink_attitude_message(
         _boot_ms(snap),
         s.roll_rad,

@@ -56,6 +56,12 @@ class CommandRecord(NamedTuple):
     result: int
 
     @property
+    def mode_entered(self) -> str | None:
+        """The mode this record says the vehicle entered (its ``link`` is ``mode:<NAME>``:
+        the vehicle logs its own mode changes, failsafes included), else None."""
+        return self.link[len("mode:") :] if self.link.startswith("mode:") else None
+
+    @property
     def is_mode_command(self) -> bool:
         """A command that changes the flight mode (set mode, land, RTL, take-off)."""
         return self.command in MODE_COMMANDS
@@ -152,6 +158,7 @@ class SimVehicle:
             else None
         )
         self._command_log: list[CommandRecord] = []
+        self._logged_mode: Any = None  # mode changes go to the command log as "mode:<NAME>"
         self._setpoint_file = (
             open(setpoint_log_path, "a", buffering=1, encoding="utf-8")  # noqa: SIM115
             if setpoint_log_path is not None
@@ -378,6 +385,7 @@ class SimVehicle:
                 origin_lat_deg=self.config.home_lat_deg,
                 origin_lon_deg=self.config.home_lon_deg,
                 origin_alt_amsl_m=self.config.home_alt_amsl_m,
+                attitude_nan=self.params.get_int("SIM_ATT_NAN") == 1,
             )
 
     def _stream_sender(self, name: str) -> Callable[[], None]:
@@ -400,6 +408,10 @@ class SimVehicle:
             while next_tick <= now and steps < _MAX_CATCH_UP_STEPS:
                 with self.lock:
                     self.commander.step(dt_sim)
+                    mode = self.commander.mode
+                if mode is not self._logged_mode:
+                    self._logged_mode = mode
+                    self.record_command(f"mode:{mode.name}", 0, 0, [0.0, 0.0, 0.0], 0)
                 next_tick += period
                 steps += 1
             if next_tick <= now:  # too far behind: drop the backlog rather than race

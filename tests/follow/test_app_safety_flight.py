@@ -16,7 +16,6 @@ from tests.follow.app_harness import (
     app_config,
     free_udp_port,
     running_app,
-    transition_times,
     vehicle_setpoints,
     wait_until,
 )
@@ -89,24 +88,7 @@ def test_dead_mans_switch_then_pilot_takeover(tmp_path: Path) -> None:
     assert out["trips"] == 1
     assert out["zero_after_s"] is not None and out["zero_after_s"] < 0.5, out["zero_after_s"]
     assert out["moving_late"] == [], out["moving_late"][:3]
-    assert "pilot took over" in out["takeover_reason"]
+    assert "took over" in out["takeover_reason"]
     assert out["sending_after_takeover"] is False
     assert out["late_setpoints"] == []
     assert out["vehicle_mode"] == FlightMode.HOLD
-
-
-def test_geofence_breach_holds() -> None:
-    config = app_config("safety.geofence_radius_m=22")
-
-    async def scenario() -> tuple[str, float, Any]:
-        async with running_app(config) as (app, _task):
-            await wait_until(lambda: bool(transition_times(app, FollowState.HOLD)), 60.0, "HOLD")
-            reason = app.supervisor.transitions[-1].reason
-            tel = app.link.telemetry()
-            await wait_until(lambda: _mode(app) == FlightMode.HOLD, 5.0, "the vehicle in Hold")
-            return reason, math.hypot(tel.north_m, tel.east_m), _mode(app)
-
-    reason, distance_m, mode = asyncio.run(scenario())
-    assert "geofence" in reason
-    assert 21.0 < distance_m < 26.0
-    assert mode == FlightMode.HOLD

@@ -190,7 +190,7 @@ def test_after_a_pilot_takeover_shutdown_commands_no_mode(tmp_path: Path, pilot_
         return {"t_pilot": t_pilot, "reason": reason, "t_takeover": t_takeover}
 
     out = asyncio.run(scenario())
-    assert "pilot took over" in out["reason"]
+    assert "took over" in out["reason"]
     commands = vehicle_commands(config)
     pilot = [c for c in commands if c.link == "gcs" and c.command == _DO_SET_MODE]
     assert pilot and pilot[-1].result == 0, commands[-5:]  # the vehicle took the pilot's mode

@@ -45,7 +45,16 @@ def test_fold_keeps_latest_finite_values_and_update_time() -> None:
     t = fold.snapshot()
     assert (t.north_m, t.east_m, t.down_m, t.height_m) == (1.0, 4.0, -5.0, 5.0)
     assert t.vel_north_m_s == 0.0 and t.yaw_deg == 90.0
-    assert t.t_s == 11.0 and t.t_position_s == 11.0 and t.t_attitude_s == 10.5
+    # A judged stream with a non-finite value is not fresh, and is named invalid.
+    assert t.t_s == 11.0 and t.t_position_s == 10.0 and t.t_attitude_s == 10.5
+    assert t.invalid == "position"
+    fold.on_attitude_euler(SimpleNamespace(roll_deg=math.nan, pitch_deg=0.0, yaw_deg=1.0), 11.5)
+    assert fold.snapshot().invalid == "attitude,position"
+    assert fold.snapshot().t_attitude_s == 10.5
+    fold.on_position_velocity_ned(_pv(1.0, 4.0, -5.0), now_s=12.0)
+    fold.on_attitude_euler(SimpleNamespace(roll_deg=1.0, pitch_deg=0.0, yaw_deg=1.0), 12.0)
+    t = fold.snapshot()
+    assert t.invalid == "" and t.t_position_s == 12.0 and t.t_attitude_s == 12.0
 
 
 def test_fold_modes_flags_battery_home_health() -> None:

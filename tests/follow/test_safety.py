@@ -296,6 +296,19 @@ def test_a_stale_snapshot_never_gives_motion() -> None:
     assert d.sup.state == FollowState.HOLD
 
 
+def test_invalid_telemetry_gives_zero_and_holds_at_once() -> None:
+    # A NaN attitude (a failing estimator) arrives on time: fresh, but not usable.
+    d = Driver()
+    d.follow()
+    bad = replace(d.telemetry, invalid="attitude")
+    actions = d.sup.on_telemetry(bad, d.t)
+    assert d.sup.state == FollowState.HOLD
+    assert d.sup.transitions[-1].reason == "telemetry invalid: non-finite attitude"
+    assert _kinds(actions) == [SendZero, StopOffboard, Hold]
+    assert d.sup.filter(VelocityCommand(3.0, 0.0, 0.0, 0.0), bad, d.t).is_zero
+    assert d.sup.engage_blocker(d.t) == "telemetry invalid: non-finite attitude"
+
+
 def test_pilot_mode_while_held_cancels_lost_action() -> None:
     d = Driver(SafetyConfig(lost_hold_s=0.5, lost_action="land", lost_abort_s=1.0))
     d.follow()
