@@ -13,6 +13,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 
+from follow.app.priority import lower_this_thread
 from follow.sources import FrameSource
 from follow.types import Frame
 
@@ -30,7 +31,10 @@ class FramePump:
         consumers: list[Callable[[Frame], None]],
         history_s: float = 1.5,
         clock: Callable[[], float] = time.monotonic,
+        nice: int = 0,
     ) -> None:
+        """``nice``: niceness the pump thread adds (it runs the consumers)."""
+        self._nice = nice
         self._source = source
         self._consumers = consumers
         self._history_s = history_s
@@ -71,6 +75,7 @@ class FramePump:
             return min(candidates, key=lambda f: abs(f.t_capture_s - t_capture_s))
 
     def _run(self) -> None:
+        lower_this_thread(self._nice)
         while not self._stop.is_set():
             frame = self._source.next_frame(0.2)
             if frame is None:

@@ -109,6 +109,7 @@ class RunMetrics:
     def __post_init__(self) -> None:
         self._samples: DecimatedSeries[TrajectorySample] = DecimatedSeries(self.max_samples)
         self._latency_ms: DecimatedSeries[float] = DecimatedSeries(self.max_samples)
+        self._gaps_ms: DecimatedSeries[float] = DecimatedSeries(self.max_samples)
 
     @property
     def samples(self) -> list[TrajectorySample]:
@@ -136,6 +137,7 @@ class RunMetrics:
             gap = t_s - self.last_setpoint_s
             if self.largest_setpoint_gap_s is None or gap > self.largest_setpoint_gap_s:
                 self.largest_setpoint_gap_s = gap
+            self._gaps_ms.append(gap * 1000.0)
         if self.first_setpoint_s is None:
             self.first_setpoint_s = t_s
         self.last_setpoint_s = t_s
@@ -257,6 +259,9 @@ class RunMetrics:
             "setpoints_sent": self.setpoints_sent,
             "setpoint_rate_hz": (self.setpoints_sent - 1) / span if span > 0 else 0.0,
             "setpoint_largest_gap_ms": gap * 1000.0 if gap is not None else None,
+            "setpoint_gap_ms_p99": (
+                float(np.percentile(self._gaps_ms.items, 99)) if self._gaps_ms.items else None
+            ),
             "frame_to_setpoint_latency_ms_p50": float(np.percentile(lat, 50)) if lat.size else None,
             "frame_to_setpoint_latency_ms_p95": float(np.percentile(lat, 95)) if lat.size else None,
             "peak_rss_mb": round(peak_rss_mb(), 1),

@@ -26,6 +26,7 @@ import gc
 import logging
 import math
 import signal
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -40,6 +41,7 @@ from follow.app.demo_operator import auto_select
 from follow.app.frames import FramePump
 from follow.app.live import LiveState
 from follow.app.metrics import RunMetrics
+from follow.app.priority import GIL_SWITCH_INTERVAL_S
 from follow.app.report import (
     AnnotatedVideoWriter,
     annotate_frame,
@@ -156,6 +158,14 @@ class FollowApp:
     async def run(self) -> dict[str, Any]:
         """Open everything, follow until stopped, shut down safely; the summary."""
         self._event_loop = asyncio.get_running_loop()
+        switch_interval_s = sys.getswitchinterval()
+        sys.setswitchinterval(min(switch_interval_s, GIL_SWITCH_INTERVAL_S))
+        try:
+            return await self._run()
+        finally:
+            sys.setswitchinterval(switch_interval_s)
+
+    async def _run(self) -> dict[str, Any]:
         if self.options.install_signal_handlers:
             self._install_signal_handlers()
         async with contextlib.AsyncExitStack() as stack:
@@ -215,6 +225,7 @@ class FollowApp:
 
             vehicle = SimVehicle.from_scenario(
                 self.scenario,
+                params=dict(cfg.sim.vehicle_params),
                 api_port=cfg.sim.api_port,
                 gcs_port=cfg.sim.gcs_port,
                 setpoint_log_path=cfg.sim.vehicle_setpoint_log,
@@ -233,6 +244,7 @@ class FollowApp:
                     cfg.sim.vehicle_setpoint_log,
                     cfg.sim.vehicle_command_log,
                     cfg.sim.vehicle_rc_present,
+                    dict(cfg.sim.vehicle_params),
                 )
             )
         self.source = make_source(
@@ -250,7 +262,7 @@ class FollowApp:
         self.sampler.truth_of = truth_of
         fps = float(getattr(self.source, "fps", 30.0) or 30.0)
         tracker = await asyncio.to_thread(build_frame_tracker, cfg.tracker, truth_of, fps)
-        self.worker = TrackingWorker(tracker, clock=self.clock)
+        self.worker = TrackingWorker(tracker, clock=self.clock, nice=cfg.flight.worker_nice)
         self.worker.start()
         stack.callback(self.worker.stop)
         self._open_recorder(stack)
@@ -261,7 +273,7 @@ class FollowApp:
             self._video = AnnotatedVideoWriter(self.options.out_dir / "follow.mp4", fps)
             consumers.append(self._write_annotated)
             stack.callback(self._video.close)
-        self.pump = FramePump(self.source, consumers, clock=self.clock)
+        self.pump = FramePump(self.source, consumers, clock=self.clock, nice=cfg.flight.worker_nice)
         self.pump.start()
         stack.callback(self.pump.stop)
         self.watchdog = Watchdog(self.deadman, self._on_watchdog_trip, clock=self.clock)

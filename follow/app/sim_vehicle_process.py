@@ -31,6 +31,7 @@ class SimVehicleProcess:
         setpoint_log: Path | None = None,
         command_log: Path | None = None,
         rc_present: bool = False,
+        params: dict[str, float] | None = None,
     ) -> None:
         self.args = [
             sys.executable, "-m", "follow", "sim-vehicle",
@@ -44,6 +45,8 @@ class SimVehicleProcess:
             self.args += ["--command-log", str(command_log)]
         if rc_present:
             self.args.append("--rc")
+        for name, value in sorted((params or {}).items()):
+            self.args += ["--param", f"{name}={value:g}"]
         self.proc: subprocess.Popen[bytes] | None = None
 
     def __enter__(self) -> SimVehicleProcess:

@@ -22,6 +22,7 @@ from typing import Protocol
 import numpy as np
 
 from follow.app.latest import LatestSlot
+from follow.app.priority import lower_this_thread
 from follow.types import Frame
 
 __all__ = ["FrameTracker", "TrackUpdate", "TrackingStats", "TrackingWorker"]
@@ -108,7 +109,14 @@ def _box4(box: tuple[float, ...] | list[float] | np.ndarray) -> tuple[float, flo
 class TrackingWorker:
     """Runs ``tracker`` in a dedicated thread on the newest submitted frame."""
 
-    def __init__(self, tracker: FrameTracker, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        tracker: FrameTracker,
+        clock: Callable[[], float] = time.monotonic,
+        nice: int = 0,
+    ) -> None:
+        """``nice``: niceness the worker thread (and the inference threads it starts) adds."""
+        self._nice = nice
         self._tracker = tracker
         self._clock = clock
         self._frames: LatestSlot[Frame] = LatestSlot()
@@ -203,6 +211,7 @@ class TrackingWorker:
 
     # -- the worker thread -------------------------------------------------------------
     def _run(self) -> None:
+        lower_this_thread(self._nice)
         while not self._stop.is_set():
             frame = self._frames.wait_take(0.1)
             with self._lock:

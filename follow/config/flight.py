@@ -35,6 +35,13 @@ class FlightConfig(Section):
     setpoint_hz: float = Field(
         default=30.0, ge=20.0, le=100.0, description="Rate of the offboard setpoint loop (Hz)."
     )
+    worker_nice: int = Field(
+        default=5,
+        ge=0,
+        le=19,
+        description="Niceness added to the tracking and frame threads, so that the control "
+        "loop (the event loop's thread) gets the CPU first on a busy machine; 0: off.",
+    )
     telemetry_hz: float = Field(
         default=20.0, ge=1.0, le=100.0, description="Requested telemetry stream rate (Hz)."
     )

@@ -39,6 +39,11 @@ class SimConfig(Section):
         default=None,
         description="The sim vehicle appends every command it receives to this CSV file.",
     )
+    vehicle_params: dict[str, float] = Field(
+        default_factory=dict,
+        description="PX4 parameters the sim vehicle starts with (e.g. MPC_XY_VEL_MAX: 16 "
+        "for a fast target); unknown names are refused by the vehicle.",
+    )
     api_port: int = Field(
         default=14540,
         ge=1024,

@@ -1,0 +1,112 @@
+"""Fly each of the five sim scenarios and print how well the app follows.
+
+    python bench/follow_scenarios.py [--tracker siamapn|oracle] [--duration S] [--only NAME ...]
+
+Each scenario is its own flight of the default sim (configs/sim.yaml): the sim vehicle as
+its own process, the real MAVSDK core, the sim camera; the demo operator selects the
+target and engages. ``--tracker oracle`` steers on the sim's true box (the controller
+alone), ``siamapn`` on the shipped checkpoint. Each scenario sets limits that can follow
+its target (SCENARIO_OVERRIDES: a 12 m/s car needs more than the 6 m/s default). One JSON
+line per scenario with the summary's figures, then a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO_ROOT))
+
+from follow.app.runtime import AppOptions, FollowApp  # noqa: E402
+from follow.config import load_config  # noqa: E402
+from tests.follow.app_harness import free_udp_port  # noqa: E402
+
+_FAST = (
+    "safety.max_horizontal_accel_m_s2=5", "controller.forward.max_accel_m_s2=4",
+    "controller.right_max_accel_m_s2=4", "safety.max_target_distance_m=60",
+)  # fmt: skip
+SCENARIO_OVERRIDES: dict[str, tuple[str, ...]] = {
+    "walking_person": (),
+    "runner_occlusion": ("controller.forward.max_speed_m_s=6",),
+    "crossing_lookalikes": (),
+    "fast_lowres": (
+        "safety.max_horizontal_speed_m_s=12", "controller.forward.max_speed_m_s=11",
+        "controller.right_max_speed_m_s=8", *_FAST,
+    ),
+    "car_road": (
+        "safety.max_horizontal_speed_m_s=18", "controller.forward.max_speed_m_s=18",
+        "controller.right_max_speed_m_s=10", "safety.geofence_radius_m=600",
+        "sim.vehicle_params={MPC_XY_VEL_MAX: 18}", *_FAST,
+    ),
+}  # fmt: skip
+
+KEYS = (
+    "distance_error_rms_m", "steady_state_distance_error_rms_m", "distance_error_max_m",
+    "settle_time_s", "max_speed_m_s", "max_distance_to_target_m", "engage_fall_back_m",
+    "target_in_central_30pct_share", "track_losses", "state_durations_s",
+    "setpoint_rate_hz", "setpoint_largest_gap_ms",
+)  # fmt: skip
+
+
+async def _fly(name: str, tracker: str, duration_s: float) -> dict[str, Any]:
+    port = free_udp_port()
+    overrides = [
+        f"sim.scenario={REPO_ROOT / 'configs' / 'scenarios' / f'{name}.yaml'}",
+        f"sim.api_port={port}", f"flight.url=udpin://127.0.0.1:{port}",
+        "flight.land_on_exit=false", *SCENARIO_OVERRIDES[name],
+    ]  # fmt: skip
+    if tracker == "oracle":
+        overrides.append("tracker.type=oracle")
+    config = load_config(None, overrides)
+    options = AppOptions(duration_s=duration_s, write_video=False, install_signal_handlers=False)
+    summary = await FollowApp(config, options).run()
+    return {k: summary.get(k) for k in KEYS} | {
+        "max_target_distance_m": config.safety.max_target_distance_m
+    }
+
+
+def _cell(value: Any, spec: str = ".2f") -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def main() -> None:
+    """Fly the scenarios; print JSON lines and a table."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--tracker", choices=("siamapn", "oracle"), default="siamapn")
+    parser.add_argument("--duration", type=float, default=40.0, metavar="S")
+    parser.add_argument("--only", nargs="*", default=None)
+    args = parser.parse_args()
+    rows = []
+    for name in args.only or list(SCENARIO_OVERRIDES):
+        t0 = time.monotonic()
+        out = asyncio.run(_fly(name, args.tracker, args.duration))
+        out = {"scenario": name, "tracker": args.tracker, **out}
+        print(json.dumps(out, default=str), flush=True)
+        print(f"  ({name}: {time.monotonic() - t0:.0f} s)", file=sys.stderr, flush=True)
+        rows.append(out)
+    print(
+        "| scenario | RMS (m) | steady RMS (m) | steady max (m) | settle (s) | fall-back (m) "
+        "| max speed (m/s) | max range (m) | centred | losses | LOST (s) | HOLD (s) |"
+    )
+    print("|" + " --- |" * 12)
+    for r in rows:
+        durations = r.get("state_durations_s") or {}
+        print(
+            f"| {r['scenario']} | {_cell(r['distance_error_rms_m'])} "
+            f"| {_cell(r['steady_state_distance_error_rms_m'])} "
+            f"| {_cell(r['distance_error_max_m'])} | {_cell(r['settle_time_s'], '.1f')} "
+            f"| {_cell(r['engage_fall_back_m'])} | {_cell(r['max_speed_m_s'], '.1f')} "
+            f"| {_cell(r['max_distance_to_target_m'], '.1f')} "
+            f"| {_cell(r['target_in_central_30pct_share'])} | {r['track_losses']} "
+            f"| {_cell(durations.get('LOST'), '.1f')} | {_cell(durations.get('HOLD'), '.1f')} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
