@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import math
+import re
 from pathlib import Path
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from follow.config._base import Section
 
@@ -44,6 +46,16 @@ class SimConfig(Section):
         description="PX4 parameters the sim vehicle starts with (e.g. MPC_XY_VEL_MAX: 16 "
         "for a fast target); unknown names are refused by the vehicle.",
     )
+    @field_validator("vehicle_params")
+    @classmethod
+    def _param_names_and_values(cls, params: dict[str, float]) -> dict[str, float]:
+        for name, value in params.items():
+            if not re.fullmatch(r"[A-Z][A-Z0-9_]{0,15}", name):
+                raise ValueError(f"{name!r} is not a PX4 parameter name (A-Z, 0-9, _; <= 16)")
+            if not math.isfinite(value) or abs(value) > 1e7:
+                raise ValueError(f"{name}: {value} is not a finite value within +-1e7")
+        return params
+
     api_port: int = Field(
         default=14540,
         ge=1024,

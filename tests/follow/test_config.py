@@ -255,7 +255,9 @@ def test_every_field_is_documented_and_numbers_are_bounded() -> None:
         for name, info in model.model_fields.items():
             assert info.description, f"{model.__name__}.{name} has no description"
             args = set(typing.get_args(info.annotation)) | {info.annotation}
+            mapping = typing.get_origin(info.annotation) is dict  # checked by a validator
             numeric = bool(args & {int, float}) and name not in ("version", "seed")
+            numeric = numeric and not mapping
             if numeric and name != "uri":
                 bounded = [m for m in info.metadata if hasattr(m, "le") or hasattr(m, "lt")]
                 assert bounded, f"{model.__name__}.{name} has no upper bound"
