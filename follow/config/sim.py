@@ -46,6 +46,7 @@ class SimConfig(Section):
         description="PX4 parameters the sim vehicle starts with (e.g. MPC_XY_VEL_MAX: 16 "
         "for a fast target); unknown names are refused by the vehicle.",
     )
+
     @field_validator("vehicle_params")
     @classmethod
     def _param_names_and_values(cls, params: dict[str, float]) -> dict[str, float]:
