@@ -1,6 +1,7 @@
 """The control loop under CPU load: fly the default sim with N busy processes beside it.
 
     python bench/control_under_load.py [--seconds 60] [--busy 0 1 2] [--tracker config|oracle]
+                                       [--set KEY=VALUE ...]
 
 For each N: N processes spinning in a Python loop (normal priority) start, the default
 sim flies for ``--seconds`` (the sim vehicle as its own process, the real MAVSDK core,
@@ -29,10 +30,10 @@ from tests.follow.app_harness import free_udp_port  # noqa: E402
 _SPIN = "while True: pass"
 
 
-async def _fly(seconds: float, tracker: str) -> dict[str, Any]:
+async def _fly(seconds: float, tracker: str, extra: list[str]) -> dict[str, Any]:
     port = free_udp_port()
     overrides = [f"sim.api_port={port}", f"flight.url=udpin://127.0.0.1:{port}",
-                 "flight.land_on_exit=false"]  # fmt: skip
+                 "flight.land_on_exit=false", *extra]  # fmt: skip
     if tracker == "oracle":
         overrides.append("tracker.type=oracle")
     app = FollowApp(
@@ -60,17 +61,20 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--busy", type=int, nargs="*", default=[0, 1, 2])
     parser.add_argument("--tracker", choices=("config", "oracle"), default="config")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="config override (repeatable)")  # fmt: skip
     args = parser.parse_args()
     for n in args.busy:
         spinners = [subprocess.Popen([sys.executable, "-c", _SPIN]) for _ in range(n)]
         try:
-            out = asyncio.run(_fly(args.seconds, args.tracker))
+            out = asyncio.run(_fly(args.seconds, args.tracker, args.overrides))
         finally:
             for p in spinners:
                 p.kill()
                 p.wait()
         print(json.dumps({"bench": "control_under_load", "busy_processes": n,
-                          "tracker": args.tracker, **out}), flush=True)  # fmt: skip
+                          "tracker": args.tracker, "overrides": args.overrides, **out}),
+              flush=True)  # fmt: skip
 
 
 if __name__ == "__main__":
