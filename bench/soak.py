@@ -6,7 +6,8 @@ cycles; print figures over time, then replay every recording segment.
 The default sim (configs/sim.yaml: the sim vehicle as its own process, the real MAVSDK
 core, the sim camera, the shipped SiamAPN) with the flight recorder on. Each cycle: the
 operator selects the person when it is in view, engages as soon as allowed, follows for
-most of the cycle, disengages and cancels, and waits a few seconds. Every 30 s one JSON
+most of the cycle, disengages and cancels, and selects again half a second later (the
+vehicle hovers meanwhile, so the target must still be in view). Every 30 s one JSON
 line: RSS of the app (MB), tracker fps, watchdog trips, recording size (MB), cycles done,
 state. Each cycle: the largest setpoint gap while following. At the end: RSS at start and
 end, the largest gap of all cycles, trips, and the replay of the whole recording with the
@@ -81,7 +82,7 @@ async def _operator(app: FollowApp, cycle_s: float, end_s: float, out: dict[str,
         await app.disengage()
         await app.cancel_and_stop()
         out["cycles"] += 1
-        await asyncio.sleep(3.0)
+        await asyncio.sleep(0.5)  # re-select at once, while the target is still in view
 
 
 async def _soak(minutes: float, tracker: str, cycle_s: float, tmp: Path) -> dict[str, Any]:

@@ -36,11 +36,13 @@ class FlightConfig(Section):
         default=30.0, ge=20.0, le=100.0, description="Rate of the offboard setpoint loop (Hz)."
     )
     worker_nice: int = Field(
-        default=5,
+        default=0,
         ge=0,
         le=19,
         description="Niceness added to the tracking and frame threads, so that the control "
-        "loop (the event loop's thread) gets the CPU first on a busy machine; 0: off.",
+        "loop (the event loop's thread) gets the CPU first on a busy machine; 0: off (the "
+        "default: measured, it cost the tracker a third of its rate and the loop kept its "
+        "rate without it, docs/tracker.md).",
     )
     telemetry_hz: float = Field(
         default=20.0, ge=1.0, le=100.0, description="Requested telemetry stream rate (Hz)."
