@@ -172,10 +172,14 @@ class RunMetrics:
         if sample.speed_m_s is not None:
             self.max_speed_m_s = max(self.max_speed_m_s or 0.0, sample.speed_m_s)
         engaged = self.engaged_s is not None and sample.t_s >= self.engaged_s
-        if engaged and sample.distance_m is not None:
+        commanding = sample.state in (FollowState.FOLLOWING, FollowState.LOST)
+        if engaged and commanding and sample.distance_m is not None:
+            # The fly-away check: only while the app commands the vehicle (a target that
+            # walks away from a vehicle held in HOLD is not the app flying away).
             self.max_distance_to_target_m = max(
                 self.max_distance_to_target_m or 0.0, sample.distance_m
             )
+        if engaged and sample.distance_m is not None:
             assert self.engaged_s is not None
             if self.distance_at_engage_m is None:
                 self.distance_at_engage_m = sample.distance_m
