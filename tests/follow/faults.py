@@ -53,7 +53,7 @@ _FOLLOW_BEFORE_FAULT_S = 1.0
 # showed about 0.5 s after the change (the sim models both): 0.5 to 1.5 s. Meanwhile the
 # autopilot, in that mode, ignores offboard setpoints.
 _MODE_SEEN_S = 1.6
-_WATCH_AFTER_SAFE_S = 1.5
+_WATCH_AFTER_SAFE_S = 1.0
 _SAFE_TIMEOUT_S = 8.0
 
 
@@ -470,6 +470,7 @@ async def fly_with_fault(fault: Fault, broker: MosquittoBroker, tmp: Path) -> Fa
     rec_dir = tmp / "recordings"
     overrides = [
         "recorder.enabled=true", f"recorder.out_dir={rec_dir}", "recorder.video=false",
+        "flight.takeoff_alt_m=5",  # engaged sooner (the follow height is climbed to after)
         *fault.overrides,
     ]  # fmt: skip
     gcs_port = free_udp_port() if fault.needs_gcs else None
