@@ -41,6 +41,8 @@ __all__ = ["MavsdkFlightLink", "route_mavsdk_logs"]
 
 _log = logging.getLogger(__name__)
 
+_RATE_PROBE_S = 1.0  # how long the stream rates are measured before asking for more
+
 _EXIT_STEP_TIMEOUT_S = 3.0
 _RESUBSCRIBE_S = (0.2, 0.5, 1.0, 2.0)  # back-off between re-subscriptions of an ended stream
 
@@ -349,14 +351,27 @@ class MavsdkFlightLink:
             await asyncio.sleep(delay_s)
 
     async def _request_rates(self) -> None:
-        """Ask for position and attitude at ``telemetry_hz`` (best effort: PX4 pushes anyway)."""
+        """Ask for position and attitude at ``telemetry_hz`` where they come slower.
+
+        Best effort: PX4 pushes both anyway (30 and 100 Hz on an onboard link). The rates
+        are measured over the first second and only a slower stream is asked for: a
+        rate request in flight when the vehicle goes away was seen to block MAVSDK's
+        call (and the process's exit) for minutes, so none is sent that is not needed.
+        """
         t = self._telemetry
         assert t is not None
         hz = float(self.config.telemetry_hz)
-        for label, request in (
-            ("position_velocity_ned", t.set_rate_position_velocity_ned),
-            ("attitude_euler", t.set_rate_attitude_euler),
+        before = self._fold.stream_counts()
+        await asyncio.sleep(_RATE_PROBE_S)
+        after = self._fold.stream_counts()
+        for label, stream, request in (
+            ("position_velocity_ned", "position", t.set_rate_position_velocity_ned),
+            ("attitude_euler", "attitude", t.set_rate_attitude_euler),
         ):
+            seen_hz = (after.get(stream, 0) - before.get(stream, 0)) / _RATE_PROBE_S
+            if seen_hz >= 0.9 * hz:
+                _log.debug("%s at %.0f Hz: no rate request", label, seen_hz)
+                continue
             try:
                 await request(hz)
             except MavsdkError as exc:

@@ -38,6 +38,7 @@ class TelemetryFold:
 
     def __init__(self) -> None:
         self._values: dict[str, Any] = {}
+        self._counts: dict[str, int] = {}
         self._t_s = 0.0
         self._lock = threading.Lock()
 
@@ -55,10 +56,16 @@ class TelemetryFold:
         with self._lock:
             return self._t_s
 
+    def stream_counts(self) -> dict[str, int]:
+        """How many items each judged stream (``position``, ``attitude``) has delivered."""
+        with self._lock:
+            return dict(self._counts)
+
     def _judged(self, stream: str, now_s: float, stamp: str, **values: float) -> None:
         """Set a judged stream's values; stamp its time only when all are finite."""
         finite = all(math.isfinite(v) for v in values.values())
         with self._lock:
+            self._counts[stream] = self._counts.get(stream, 0) + 1
             flags = set(filter(None, str(self._values.get("invalid", "")).split(",")))
             (flags.discard if finite else flags.add)(stream)
             self._values["invalid"] = ",".join(sorted(flags))

@@ -55,6 +55,7 @@ def test_fold_keeps_latest_finite_values_and_update_time() -> None:
     fold.on_attitude_euler(SimpleNamespace(roll_deg=1.0, pitch_deg=0.0, yaw_deg=1.0), 12.0)
     t = fold.snapshot()
     assert t.invalid == "" and t.t_position_s == 12.0 and t.t_attitude_s == 12.0
+    assert fold.stream_counts() == {"position": 3, "attitude": 3}  # what rates are judged on
 
 
 def test_fold_modes_flags_battery_home_health() -> None:
