@@ -30,6 +30,7 @@ __all__ = ["FrameTracker", "TrackUpdate", "TrackingStats", "TrackingWorker"]
 _log = logging.getLogger(__name__)
 
 _MAX_FAILURE_NOTES = 10  # failures described between two reads (all are counted)
+_NO_BOX = (math.nan, math.nan, math.nan, math.nan)
 
 
 class _Result(Protocol):
@@ -242,40 +243,42 @@ class TrackingWorker:
             result = self._tracker.update(frame)
         except Exception as exc:
             _log.exception("tracker update failed on frame %d", frame.index)
-            with self._lock:
-                self._failures += 1
-                if len(self._failure_notes) < _MAX_FAILURE_NOTES:
-                    self._failure_notes.append(f"update failed on frame {frame.index}: {exc!r}")
-            t1 = self._clock()
+            self._note_failure(f"update failed on frame {frame.index}: {exc!r}")
             if generation == self._generation:  # a failed frame is a lost frame, at once
-                self.results.put(
-                    TrackUpdate(
-                        generation=generation,
-                        frame_index=frame.index,
-                        t_capture_s=frame.t_capture_s,
-                        t_result_s=t1,
-                        box_xywh=(math.nan, math.nan, math.nan, math.nan),
-                        score=0.0,
-                        lost=True,
-                        infer_ms=(t1 - t0) * 1000.0,
-                    )
-                )
+                self._put(generation, frame, t0, _NO_BOX, 0.0, True)
             return
-        t1 = self._clock()
         if generation != self._generation:
             return  # target cancelled or replaced meanwhile
+        t1 = self._clock()
         self._infer_ms.append((t1 - t0) * 1000.0)
         self._done_t.append(t1)
         self._updates += 1
         box, score, lost = _box4(result.box_xywh), float(result.score), bool(result.lost)
         implausible = implausible_box(box, frame.width_px, frame.height_px)
         if implausible is not None or not math.isfinite(score):
-            with self._lock:
-                self._failures += 1
-                if len(self._failure_notes) < _MAX_FAILURE_NOTES:
-                    why = implausible or f"score {score}"
-                    self._failure_notes.append(f"frame {frame.index}: {why}: treated as lost")
+            why = implausible or f"score {score}"
+            self._note_failure(f"frame {frame.index}: {why}: treated as lost")
             score, lost = 0.0, True
+        self._put(generation, frame, t0, box, score, lost, t1)
+
+    def _note_failure(self, note: str) -> None:
+        """Count a tracker failure; describe it while fewer than 10 wait to be read."""
+        with self._lock:
+            self._failures += 1
+            if len(self._failure_notes) < _MAX_FAILURE_NOTES:
+                self._failure_notes.append(note)
+
+    def _put(
+        self,
+        generation: int,
+        frame: Frame,
+        t0: float,
+        box: tuple[float, float, float, float],
+        score: float,
+        lost: bool,
+        t1: float | None = None,
+    ) -> None:
+        t1 = self._clock() if t1 is None else t1
         self.results.put(
             TrackUpdate(
                 generation=generation,

@@ -39,6 +39,7 @@ class TelemetryFold:
     def __init__(self) -> None:
         self._values: dict[str, Any] = {}
         self._counts: dict[str, int] = {}
+        self._invalid: set[str] = set()  # judged streams whose newest item was not finite
         self._t_s = 0.0
         self._lock = threading.Lock()
 
@@ -66,13 +67,9 @@ class TelemetryFold:
         finite = all(math.isfinite(v) for v in values.values())
         with self._lock:
             self._counts[stream] = self._counts.get(stream, 0) + 1
-            flags = set(filter(None, str(self._values.get("invalid", "")).split(",")))
-            (flags.discard if finite else flags.add)(stream)
-            self._values["invalid"] = ",".join(sorted(flags))
-        if finite:
-            self._set(now_s, **values, **{stamp: now_s})
-        else:
-            self._set(now_s, **values)  # the finite fields still update
+            (self._invalid.discard if finite else self._invalid.add)(stream)
+        # The finite fields update either way; the stream's time only when all are finite.
+        self._set(now_s, **values, **({stamp: now_s} if finite else {}))
 
     def on_position_velocity_ned(self, item: Any, now_s: float) -> None:
         """LOCAL_POSITION_NED: position and velocity in the local NED frame."""
@@ -171,4 +168,5 @@ class TelemetryFold:
         """The current values as a frozen ``Telemetry`` with ``t_s`` = last update."""
         with self._lock:
             values, t_s = dict(self._values), self._t_s
-        return dataclasses.replace(Telemetry(), t_s=t_s, **values)
+            invalid = ",".join(sorted(self._invalid))
+        return dataclasses.replace(Telemetry(), t_s=t_s, invalid=invalid, **values)

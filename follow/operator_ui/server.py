@@ -95,6 +95,16 @@ def _refusal(status: int, reason: str, error: str) -> web.Response:
     return _json_response({"status": "rejected", "reason": reason, "error": error}, status)
 
 
+def _not_json(request: web.Request) -> web.Response | None:
+    """The 415 refusal of a body that is not declared JSON, or None."""
+    if request.content_type == "application/json":
+        return None
+    return _refusal(
+        415, f"content type must be application/json, got {request.content_type}",
+        "bad_content_type",
+    )  # fmt: skip
+
+
 class OperatorServer:
     """The page's web server; ``async with`` starts and stops it."""
 
@@ -367,11 +377,9 @@ class OperatorServer:
         return _json_response({"status": "accepted", "control": {"you": take}})
 
     async def _json_body(self, request: web.Request) -> Any:
-        if request.content_type != "application/json":
-            return _refusal(
-                415, f"content type must be application/json, got {request.content_type}",
-                "bad_content_type",
-            )  # fmt: skip
+        refusal = _not_json(request)
+        if refusal is not None:
+            return refusal
         raw = await request.read()
         try:
             return json.loads(raw)
@@ -380,11 +388,9 @@ class OperatorServer:
 
     async def _command(self, request: web.Request) -> web.StreamResponse:
         name = request.match_info["command"]
-        if request.content_type != "application/json":
-            return _refusal(
-                415, f"content type must be application/json, got {request.content_type}",
-                "bad_content_type",
-            )  # fmt: skip
+        refusal = _not_json(request)
+        if refusal is not None:
+            return refusal
         raw = await request.read()
         session = request.cookies.get(SESSION_COOKIE)
         if not self.lease.take(session):

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import math
 import os
 import signal
@@ -237,8 +238,6 @@ def _tracker(kind: str) -> Inject:
             if kind == "raises":
                 raise RuntimeError("injected tracker failure")
             result = real_update(frame)
-            import dataclasses
-
             box = (
                 (math.nan, math.nan, math.nan, math.nan)
                 if kind == "nan"
@@ -246,7 +245,6 @@ def _tracker(kind: str) -> Inject:
             )
             return dataclasses.replace(result, box_xywh=box)
 
-        ctx.extra["real_update"] = real_update
         tracker.update = faulty
 
     return inject
@@ -260,13 +258,7 @@ async def _pilot_hold(ctx: FaultContext) -> None:
         ctx.t_fault = time.monotonic()
         pilot.mav.command_long_send(1, 1, 176, 0, 1 | 128, 4, 3, 0, 0, 0, 0)  # AUTO.LOITER
     finally:
-        ctx.extra["pilot"] = pilot
-
-
-async def _close_pilot(ctx: FaultContext) -> None:
-    pilot = ctx.extra.get("pilot")
-    if pilot is not None:
-        pilot.close()
+        ctx.extra["gcs"] = pilot  # closed by _close_gcs
 
 
 def _set_vehicle_param(ctx: FaultContext, name: str, value: float, is_int: bool) -> None:
@@ -414,7 +406,7 @@ FAULTS: dict[str, Fault] = {
         ),
         Fault(
             "pilot mode change", "HOLD: yields, no mode commanded", _pilot_hold,
-            restore=_close_pilot, needs_gcs=True, max_safe_s=_MODE_SEEN_S,
+            restore=_close_gcs, needs_gcs=True, max_safe_s=_MODE_SEEN_S,
             max_stop_s=_MODE_SEEN_S,
         ),
         Fault(
