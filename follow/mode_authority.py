@@ -43,6 +43,15 @@ _RESULTS: dict[ModeCommand, frozenset[FlightMode]] = {
 }
 
 
+# ArduCopter: take-off is GUIDED and stays GUIDED; LAND stays LAND on the ground; Hold is
+# BRAKE. LOITER (a pilot's hold) is not among them.
+_ARDUPILOT_RESULTS: dict[ModeCommand, frozenset[FlightMode]] = _RESULTS | {
+    ModeCommand.TAKEOFF: frozenset({FlightMode.OFFBOARD}),
+    ModeCommand.LAND: frozenset({FlightMode.LAND}),
+    ModeCommand.RTL: frozenset({FlightMode.RETURN_TO_LAUNCH, FlightMode.LAND}),
+}
+
+
 class ModeAuthority:
     """Tracks the modes the app set and whether it has yielded (see the module docstring).
 
@@ -58,6 +67,12 @@ class ModeAuthority:
         self._transit: frozenset[FlightMode] = frozenset()
         self._yielded_to: FlightMode | None = None
         self._confirmed = False  # an owned mode has been seen since the last command
+        self._results = _RESULTS
+
+    def use_ardupilot(self) -> None:
+        """Judge modes as ArduCopter sets them (the flight link found an ArduPilot)."""
+        with self._lock:
+            self._results = _ARDUPILOT_RESULTS
 
     @property
     def may_command(self) -> bool:
@@ -105,7 +120,7 @@ class ModeAuthority:
             return True
 
     def _set(self, command: ModeCommand, current: FlightMode) -> None:
-        owned = _RESULTS[command]
+        owned = self._results[command]
         self._owned = owned
         self._confirmed = current in owned
         self._transit = frozenset() if current in owned else frozenset({current})

@@ -243,6 +243,8 @@ class SafetySupervisor:
         self._telemetry = telemetry
         data_s = telemetry.data_time_s
         self._telemetry_s = min(data_s, now_s) if math.isfinite(data_s) else -math.inf
+        if telemetry.autopilot == "ardupilot":
+            self._modes.use_ardupilot()
         yielded = self._modes.observe(telemetry.flight_mode)
         if not telemetry.connected:
             return self._link_lost(now_s)

@@ -33,7 +33,8 @@ class FollowState(str, Enum):
 
 
 class FlightMode(str, Enum):
-    """Autopilot flight modes as the app sees them (a subset of MAVSDK's FlightMode)."""
+    """Autopilot flight modes as the app sees them: MAVSDK's FlightMode names, plus LOITER,
+    ArduCopter's pilot hold, which MAVSDK reports as HOLD like BRAKE (the app's hold)."""
 
     UNKNOWN = "UNKNOWN"
     READY = "READY"
@@ -50,6 +51,7 @@ class FlightMode(str, Enum):
     ACRO = "ACRO"
     STABILIZED = "STABILIZED"
     RATTITUDE = "RATTITUDE"
+    LOITER = "LOITER"
 
 
 @dataclass(frozen=True)
@@ -142,6 +144,8 @@ class Telemetry:
     t_position_s: float = 0.0  # monotonic time of the last local position/velocity update
     t_attitude_s: float = 0.0  # monotonic time of the last attitude update
     invalid: str = ""  # streams whose newest item was not finite ("attitude", "position")
+    autopilot: str = ""  # "px4", "ardupilot" or "" (not yet known), from the heartbeat
+    autopilot_mode: str = ""  # the autopilot's own mode name where the link reads it (GUIDED)
 
     @property
     def height_m(self) -> float:

@@ -230,7 +230,9 @@ class FollowApp:
                 gcs_port=cfg.sim.gcs_port,
                 setpoint_log_path=cfg.sim.vehicle_setpoint_log,
                 command_log_path=cfg.sim.vehicle_command_log,
-                config=AutopilotConfig(rc_present=cfg.sim.vehicle_rc_present),
+                config=AutopilotConfig(
+                    rc_present=cfg.sim.vehicle_rc_present, autopilot=cfg.sim.vehicle_autopilot
+                ),
             )
             self.vehicle = stack.enter_context(vehicle)
         elif cfg.sim.run_vehicle:
@@ -245,6 +247,7 @@ class FollowApp:
                     cfg.sim.vehicle_command_log,
                     cfg.sim.vehicle_rc_present,
                     dict(cfg.sim.vehicle_params),
+                    autopilot=cfg.sim.vehicle_autopilot,
                 )
             )
         self.source = make_source(
@@ -367,10 +370,12 @@ class FollowApp:
             await asyncio.sleep(0.1)
         else:
             raise FlightLinkError(f"take-off did not reach {flight.takeoff_alt_m} m in 60 s")
-        # Let the autopilot settle into Hold before following starts.
+        # Let the autopilot settle (PX4 into Hold; ArduCopter stays in GUIDED) before
+        # following starts.
         link = self.link
+        settled = FlightMode.OFFBOARD if link.autopilot == "ardupilot" else FlightMode.HOLD
         with contextlib.suppress(TimeoutError):
-            await self._wait_for(lambda: link.telemetry().flight_mode == FlightMode.HOLD, 5.0)
+            await self._wait_for(lambda: link.telemetry().flight_mode == settled, 5.0)
 
     async def _shutdown_flight(self) -> None:
         """Disengage, then hold or land as configured; never raises."""
@@ -393,7 +398,9 @@ class FollowApp:
             if self.config.flight.land_on_exit and self.config.flight.allow_takeoff:
                 _log.info("landing")
                 await link.land()
-                await self._wait_for(lambda: not link.telemetry().in_air, 40.0)
+                # ArduCopter lands at 0.5 m/s below 10 m (LAND_SPEED): allow for the height.
+                timeout_s = max(40.0, 15.0 + 2.5 * max(0.0, tel.height_m))
+                await self._wait_for(lambda: not link.telemetry().in_air, timeout_s)
             elif tel.flight_mode == FlightMode.OFFBOARD:
                 await link.hold()
         except (FlightLinkError, TimeoutError, AssertionError) as exc:

@@ -32,9 +32,11 @@ class SimVehicleProcess:
         command_log: Path | None = None,
         rc_present: bool = False,
         params: dict[str, float] | None = None,
+        autopilot: str = "px4",
     ) -> None:
         self.args = [
             sys.executable, "-m", "follow", "sim-vehicle",
+            "--autopilot", autopilot,
             "--scenario", str(scenario),
             "--api-port", str(api_port),
             "--gcs-port", str(gcs_port or 0),

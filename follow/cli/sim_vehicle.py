@@ -22,8 +22,15 @@ def register(subparsers: Any) -> None:
     """Add the ``sim-vehicle`` subcommand."""
     p = subparsers.add_parser(
         "sim-vehicle",
-        help="run the PX4-like sim autopilot (stands in for PX4 SITL)",
+        help="run the sim autopilot (stands in for PX4 or ArduCopter SITL)",
         description=__doc__,
+    )
+    p.add_argument(
+        "--autopilot",
+        choices=("px4", "ardupilot"),
+        default="px4",
+        help="personality: PX4 (default) or ArduCopter (its modes, parameters, GUIDED "
+        "velocity targets, streams only on request)",
     )
     p.add_argument("--api-port", type=int, default=14540, help="API/offboard link port")
     p.add_argument("--gcs-port", type=int, default=14550, help="ground-station link port (0: none)")
@@ -43,7 +50,8 @@ def register(subparsers: Any) -> None:
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help="set a PX4 parameter at start (repeatable), e.g. COM_OBL_RC_ACT=5",
+        help="set a parameter of the personality at start (repeatable), e.g. "
+        "COM_OBL_RC_ACT=5 (PX4) or GUID_TIMEOUT=2 (ArduCopter)",
     )
     p.add_argument(
         "--ideal",
@@ -116,7 +124,9 @@ def _run(args: argparse.Namespace) -> int:
             return _error(f"--{name.replace('_', '-')} {port} is not a valid UDP port")
     try:
         params = _parse_params(args.param)
-        config = AutopilotConfig(speed_factor=args.speed_factor, rc_present=args.rc)
+        config = AutopilotConfig(
+            speed_factor=args.speed_factor, rc_present=args.rc, autopilot=args.autopilot
+        )
         home = _parse_home(args.home)
         if home is not None:
             config = dataclasses.replace(

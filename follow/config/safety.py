@@ -119,9 +119,10 @@ class SafetyConfig(Section):
         description="Below this: no engage, and HOLD while following (%).",
     )
     engage_modes: tuple[FlightMode, ...] = Field(
-        default=(FlightMode.HOLD, FlightMode.POSCTL, FlightMode.OFFBOARD),
+        default=(FlightMode.HOLD, FlightMode.POSCTL, FlightMode.OFFBOARD, FlightMode.LOITER),
         min_length=1,
-        description="Autopilot modes from which engage is allowed.",
+        description="Autopilot modes from which engage is allowed (ArduCopter: GUIDED reads "
+        "as OFFBOARD, BRAKE as HOLD; LOITER is its pilot's hold).",
     )
 
     @model_validator(mode="after")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 from pathlib import Path
+from typing import Literal
 
 from pydantic import Field, field_validator
 
@@ -28,6 +29,11 @@ class SimConfig(Section):
         description="Run the sim vehicle as threads of this process (tests read its truth) "
         "instead of a child process (`follow sim-vehicle`, like a SITL).",
     )
+    vehicle_autopilot: Literal["px4", "ardupilot"] = Field(
+        default="px4",
+        description="The sim vehicle's personality: px4, or ardupilot (ArduCopter's modes, "
+        "parameters and streams). The app itself tells them apart from the heartbeat.",
+    )
     vehicle_setpoint_log: Path | None = Field(
         default=None,
         description="The sim vehicle appends every setpoint it receives to this CSV file.",
@@ -43,8 +49,9 @@ class SimConfig(Section):
     )
     vehicle_params: dict[str, float] = Field(
         default_factory=dict,
-        description="PX4 parameters the sim vehicle starts with (e.g. MPC_XY_VEL_MAX: 16 "
-        "for a fast target); unknown names are refused by the vehicle.",
+        description="Parameters the sim vehicle starts with, by its personality's names "
+        "(PX4: MPC_XY_VEL_MAX: 16 for a fast target; ArduCopter: GUID_TIMEOUT: 2); "
+        "unknown names are refused by the vehicle.",
     )
 
     @field_validator("vehicle_params")
@@ -52,7 +59,7 @@ class SimConfig(Section):
     def _param_names_and_values(cls, params: dict[str, float]) -> dict[str, float]:
         for name, value in params.items():
             if not re.fullmatch(r"[A-Z][A-Z0-9_]{0,15}", name):
-                raise ValueError(f"{name!r} is not a PX4 parameter name (A-Z, 0-9, _; <= 16)")
+                raise ValueError(f"{name!r} is not a parameter name (A-Z, 0-9, _; <= 16)")
             if not math.isfinite(value) or abs(value) > 1e7:
                 raise ValueError(f"{name}: {value} is not a finite value within +-1e7")
         return params

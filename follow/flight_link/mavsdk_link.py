@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import logging
 import math
 import threading
@@ -19,12 +20,14 @@ from collections.abc import AsyncIterator, Callable
 from types import TracebackType
 from typing import Any
 
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkError
+from mavsdk.asyncio import Autopilot, ComponentType, Configuration, Mavsdk, MavsdkError
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.offboard import Offboard, VelocityBodyYawspeed
 
 from follow.config import FlightConfig
+from follow.flight_link.ardupilot import COPTER_MODE_NAMES, ArduPilotHealth, flight_mode_from_copter
 from follow.flight_link.errors import (
     FlightLinkClosedError,
     FlightLinkCommandError,
@@ -78,15 +81,17 @@ def _result_name(exc: BaseException) -> str:
     return str(getattr(result, "name", type(exc).__name__))
 
 
-def _ready_to_fly(t: Telemetry) -> bool:
-    """The health gate: MAVSDK's health checks hold and a position and home have arrived."""
-    return not _missing_for_flight(t)
+_ARDUPILOT_MESSAGES = ("HEARTBEAT", "SYS_STATUS", "EKF_STATUS_REPORT", "GPS_RAW_INT")
+_ARDUPILOT_HEALTH_HZ = 2.0
 
 
-def _missing_for_flight(t: Telemetry) -> list[str]:
-    """What the health gate still waits for, in words."""
+def _missing_for_flight(t: Telemetry, health_missing: list[str] | None = None) -> list[str]:
+    """What the health gate still waits for, in words (``health_missing``: the autopilot's
+    own health report judged, where the link reads it; else MAVSDK's health checks)."""
     missing = []
-    if not t.health_ok:
+    if health_missing:
+        missing.extend(health_missing)
+    elif not t.health_ok:
         missing.append("sensor and position health (MAVSDK health checks)")
     if not t.home_valid:
         missing.append("home position")
@@ -102,8 +107,12 @@ class MavsdkFlightLink:
 
     ``require_health`` makes ``connect`` wait (``config.health_timeout_s``) until the
     vehicle reports gyro, accelerometer, magnetometer, local and global position and
-    home OK. ``arm`` and ``takeoff`` refuse unless ``config.allow_arm`` /
-    ``config.allow_takeoff`` say so.
+    home OK. The autopilot is told from the heartbeat: on ArduPilot the link asks for
+    every stream it uses (ArduCopter streams nothing unasked), judges health from
+    SYS_STATUS, EKF_STATUS_REPORT and GPS_RAW_INT (``follow.flight_link.ardupilot``) and
+    reads the mode from the heartbeat; MAVSDK maps offboard to GUIDED and hold to BRAKE.
+    ``arm`` and ``takeoff`` refuse unless ``config.allow_arm`` / ``config.allow_takeoff``
+    say so.
 
     Mode commands follow ``follow.mode_authority``: take-off and starting offboard grant
     the link the mode; ``hold``, ``land``, ``return_to_launch`` and ``stop_offboard``
@@ -130,6 +139,9 @@ class MavsdkFlightLink:
         self._action: Action | None = None
         self._offboard: Offboard | None = None
         self._telemetry: TelemetryAsync | None = None
+        self._direct: MavlinkDirectAsync | None = None
+        self.autopilot = ""  # "px4", "ardupilot" or "other", once connected
+        self._ardupilot_health = ArduPilotHealth()
         self._emergency_lock = threading.Lock()
         self._tasks: list[asyncio.Task[None]] = []
         self._offboard_active = False
@@ -209,16 +221,25 @@ class MavsdkFlightLink:
         self._action = Action(raw_system)
         self._offboard = Offboard(raw_system)
         self._telemetry = TelemetryAsync(self._system)
+        kind = await self._system.autopilot_type()
+        self.autopilot = {Autopilot.PX4: "px4", Autopilot.ARDUPILOT: "ardupilot"}.get(kind, "other")
+        self._fold.on_autopilot(self.autopilot)
+        _log.info("autopilot on %s: %s", cfg.url, self.autopilot)
+        if self.autopilot == "ardupilot":
+            self.modes.use_ardupilot()
+            self._direct = MavlinkDirectAsync(self._system)
         self._start_streams()
         if not self.require_health:
             return
         try:
-            healthy = await self.wait_telemetry(_ready_to_fly, cfg.health_timeout_s)
+            healthy = await self.wait_telemetry(
+                lambda t: not self._missing_for_flight(t), cfg.health_timeout_s
+            )
         except BaseException:  # cancelled while waiting: release everything
             await self.close()
             raise
         if not healthy:
-            missing = ", ".join(_missing_for_flight(self.telemetry()))
+            missing = ", ".join(self._missing_for_flight(self.telemetry()))
             await self.close()
             raise FlightLinkHealthError(
                 f"autopilot on {cfg.url} not ready to fly within {cfg.health_timeout_s:g} s: "
@@ -248,10 +269,11 @@ class MavsdkFlightLink:
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await task
         with self._emergency_lock:
-            for plugin in (self._action, self._offboard, self._telemetry):
+            for plugin in (self._action, self._offboard, self._telemetry, self._direct):
                 if plugin is not None:
                     plugin.destroy()
             self._action = self._offboard = self._telemetry = None
+            self._direct = None
         self._system = None
         mavsdk, self._mavsdk = self._mavsdk, None
         if mavsdk is not None:
@@ -269,6 +291,16 @@ class MavsdkFlightLink:
         self.mavsdk_instances_destroyed += 1
 
     # ---- telemetry -------------------------------------------------------------
+
+    def _missing_for_flight(self, t: Telemetry) -> list[str]:
+        """What the health gate still waits for on this autopilot, in words."""
+        if self.autopilot == "ardupilot":
+            return _missing_for_flight(t, self._ardupilot_health.missing())
+        return _missing_for_flight(t)
+
+    def health_missing(self) -> list[str]:
+        """What the health gate would wait for now (empty when ready to fly)."""
+        return self._missing_for_flight(self.telemetry())
 
     def telemetry(self) -> Telemetry:
         """The latest snapshot; ``t_s`` is the monotonic time of its last update."""
@@ -310,6 +342,16 @@ class MavsdkFlightLink:
             ("health", t.subscribe_health, f.on_health),
             ("connected", self._system.is_connected_state, f.on_connected),
         ]
+        if self._direct is not None:  # ArduPilot: mode, armed and health from its messages
+            skip = {"flight_mode", "armed", "health"}
+            streams = [s for s in streams if s[0] not in skip]
+            direct = self._direct
+
+            def messages(name: str) -> Callable[[], AsyncIterator[Any]]:
+                return lambda: direct.subscribe_message(name)
+
+            for message in _ARDUPILOT_MESSAGES:
+                streams.append((message, messages(message), self._on_ardupilot_message))
         f.on_connected(True, self._clock_s())
         for name, subscribe, handler in streams:
             self._tasks.append(
@@ -319,9 +361,32 @@ class MavsdkFlightLink:
 
     def _on_flight_mode(self, item: Any, now_s: float) -> None:
         self._fold.on_flight_mode(item, now_s)
-        mode = flight_mode_from_mavsdk(item)
+        self._observe_mode(flight_mode_from_mavsdk(item))
+
+    def _observe_mode(self, mode: Any) -> None:
         if self.modes.observe(mode):
             _log.warning("vehicle in %s, a mode the app did not set: the app yields", mode.value)
+
+    def _on_ardupilot_message(self, item: Any, now_s: float) -> None:
+        """One ArduPilot message from MAVSDK's mavlink_direct (fields as JSON)."""
+        if int(getattr(item, "component_id", 1)) != 1:
+            return  # another component's heartbeat (a camera, a gimbal)
+        try:
+            fields = json.loads(item.fields_json)
+        except (TypeError, ValueError):
+            _log.debug("undecodable %s from the autopilot", getattr(item, "message_name", "?"))
+            return
+        name = str(item.message_name)
+        health = self._ardupilot_health
+        health.on_message(name, fields)
+        if name == "HEARTBEAT":
+            custom = int(fields.get("custom_mode", -1))
+            mode = flight_mode_from_copter(custom)
+            self._fold.on_copter_heartbeat(
+                mode, COPTER_MODE_NAMES.get(custom, str(custom)), health.armed, now_s
+            )
+            self._observe_mode(mode)
+        self._fold.on_autopilot_health(health.ok, now_s)
 
     async def _pump(
         self,
@@ -361,9 +426,15 @@ class MavsdkFlightLink:
         t = self._telemetry
         assert t is not None
         hz = float(self.config.telemetry_hz)
+        if self.autopilot == "ardupilot":
+            await self._request_ardupilot_rates(t, hz)
+            return
         before = self._fold.stream_counts()
         await asyncio.sleep(_RATE_PROBE_S)
         after = self._fold.stream_counts()
+        if self._clock_s() - self._fold.last_update_s > _RATE_PROBE_S / 2:
+            _log.debug("vehicle silent at the end of the rate probe: no rate request")
+            return
         for label, stream, request in (
             ("position_velocity_ned", "position", t.set_rate_position_velocity_ned),
             ("attitude_euler", "attitude", t.set_rate_attitude_euler),
@@ -376,6 +447,23 @@ class MavsdkFlightLink:
                 await request(hz)
             except MavsdkError as exc:
                 _log.info("rate request %s at %.0f Hz refused: %s", label, hz, exc)
+
+    async def _request_ardupilot_rates(self, t: TelemetryAsync, hz: float) -> None:
+        """ArduCopter streams only HEARTBEAT until asked (its SRx_ rates default to 0):
+        ask for every stream the app reads (MAVSDK sends SET_MESSAGE_INTERVAL)."""
+        for label, request, rate_hz in (
+            ("position_velocity_ned", t.set_rate_position_velocity_ned, hz),
+            ("attitude_euler", t.set_rate_attitude_euler, hz),
+            ("position", t.set_rate_position, 10.0),
+            ("in_air", t.set_rate_in_air, 5.0),
+            ("battery", t.set_rate_battery, 1.0),
+            ("health", t.set_rate_health, _ARDUPILOT_HEALTH_HZ),  # SYS_STATUS and EKF
+            ("gps_info", t.set_rate_gps_info, _ARDUPILOT_HEALTH_HZ),  # GPS_RAW_INT
+        ):
+            try:
+                await request(rate_hz)
+            except MavsdkError as exc:
+                _log.warning("rate request %s at %.0f Hz refused: %s", label, rate_hz, exc)
 
     # ---- actions ---------------------------------------------------------------
 
@@ -432,7 +520,7 @@ class MavsdkFlightLink:
         await self._action_call("land", lambda a: a.land())
 
     async def hold(self) -> None:
-        """Hold position (PX4 Hold/Loiter; only from a mode this link set)."""
+        """Hold position (PX4 Hold; ArduCopter BRAKE; only from a mode this link set)."""
         self._claim_mode(ModeCommand.HOLD)
         await self._action_call("hold", lambda a: a.hold())
 

@@ -158,6 +158,20 @@ class TelemetryFold:
         )
         self._set(now_s, health_ok=ok)
 
+    def on_autopilot(self, autopilot: str) -> None:
+        """Which autopilot the heartbeat names ("px4", "ardupilot")."""
+        with self._lock:
+            self._values["autopilot"] = autopilot
+
+    def on_copter_heartbeat(self, mode: FlightMode, mode_name: str, armed: bool,
+                            now_s: float) -> None:  # fmt: skip
+        """An ArduCopter heartbeat: its mode (read by the link, not MAVSDK) and armed flag."""
+        self._set(now_s, flight_mode=mode, autopilot_mode=mode_name, armed=armed)
+
+    def on_autopilot_health(self, ok: bool, now_s: float) -> None:
+        """Health as the link judged the autopilot's own reports (ArduPilot)."""
+        self._set(now_s, health_ok=bool(ok))
+
     def on_connected(self, connected: bool, now_s: float) -> None:
         """The system's connection state; not telemetry, so ``last_update_s`` stays."""
         del now_s

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Any
 
 from sim.autopilot.battery import Battery, BatteryState
 from sim.autopilot.config import AutopilotConfig
@@ -69,7 +70,7 @@ class Commander:
         self.mode = Px4Mode.HOLD
         self.armed = False
         self.landed_state = LandedState.ON_GROUND
-        self.mode_log: list[tuple[float, Px4Mode]] = [(start.t_s, self.mode)]
+        self.mode_log: list[tuple[float, Any]] = [(start.t_s, self.mode)]  # wire modes
         self._setpoint: OffboardSetpoint | None = None
         self._setpoint_t_s = -math.inf
         self._offboard_failsafe = False  # in a failsafe mode entered from offboard
@@ -96,6 +97,11 @@ class Commander:
         return self.vehicle.t_s
 
     @property
+    def wire_mode(self) -> Px4Mode:
+        """The mode the heartbeat carries (the personality's; PX4's is the behaviour)."""
+        return self.mode
+
+    @property
     def health_ok(self) -> bool:
         """GPS and estimator ready (after the boot delay), as PX4's pre-arm checks."""
         return self.t_s >= self.config.boot_health_delay_s
@@ -105,7 +111,7 @@ class Commander:
         """True between lift-off and touchdown."""
         return self.landed_state in (LandedState.IN_AIR, LandedState.LANDING, LandedState.TAKEOFF)
 
-    def reported_mode(self) -> Px4Mode:
+    def reported_mode(self) -> Any:
         """The mode the heartbeat shows: the mode as it was ``mode_report_delay_s`` ago."""
         cutoff = self.t_s - self.config.mode_report_delay_s
         shown = self.mode_log[0][1]
@@ -132,7 +138,7 @@ class Commander:
             return MavResult.ACCEPTED
         if not force and not self.health_ok:
             return MavResult.DENIED
-        if self.mode is Px4Mode.OFFBOARD and not self.offboard_signal_ok():
+        if self._offboard_blocks_arming():
             return MavResult.DENIED
         self.armed = True
         self.vehicle.set_motors(True)
@@ -143,6 +149,10 @@ class Commander:
             self.home_ned_m = (s.north_m, s.east_m, s.down_m)
         self._hold_point = None
         return MavResult.ACCEPTED
+
+    def _offboard_blocks_arming(self) -> bool:
+        """PX4 refuses to arm in OFFBOARD without a fresh setpoint."""
+        return self.mode is Px4Mode.OFFBOARD and not self.offboard_signal_ok()
 
     def disarm(self, force: bool = False) -> MavResult:
         """MAV_CMD_COMPONENT_ARM_DISARM with p1=0; refused in the air unless forced."""
@@ -297,6 +307,10 @@ class Commander:
             )
         if mode is Px4Mode.RTL:
             return self._rtl_target(s)
+        return self._hold_target(s)
+
+    def _hold_target(self, s: MulticopterState) -> ControlTarget:
+        """Brake, then hold the point where the vehicle stopped."""
         hold = self._capture_hold(s)
         if hold is None:  # still braking
             return ControlTarget(yaw_rad=self._hold_yaw_rad, hold_down_m=self._entry_point[2])
@@ -351,7 +365,7 @@ class Commander:
                     hold_north_m=home_n,
                     hold_east_m=home_e,
                     hold_down_m=self._rtl_down_m,
-                    max_speed_xy_m_s=self.params.get("MPC_XY_CRUISE"),
+                    max_speed_xy_m_s=self._rtl_speed_m_s(),
                     yaw_rad=math.atan2(home_e - s.east_m, home_n - s.north_m)
                     if dist > 2.0
                     else s.yaw_rad,
@@ -362,6 +376,19 @@ class Commander:
             vel_down_m_s=self._land_speed(s),
             yaw_rad=self._hold_yaw_rad,
         )
+
+    def _rtl_speed_m_s(self) -> float:
+        """Horizontal speed of a return (MPC_XY_CRUISE)."""
+        return self.params.get("MPC_XY_CRUISE")
+
+    def _rtl_return_alt_m(self) -> float:
+        """Height above home a return climbs to (RTL_RETURN_ALT)."""
+        return self.params.get("RTL_RETURN_ALT")
+
+    def _takeoff_complete(self) -> None:
+        """At the top of a take-off: Hold at the take-off point, as PX4 does."""
+        self._set_mode(Px4Mode.HOLD)
+        self._hold_point = self._takeoff_point
 
     def _takeoff_climb_m_s(self) -> float:
         """MPC_TKO_SPEED, ramped up over MPC_TKO_RAMP_T as PX4's takeoff does."""
@@ -394,16 +421,16 @@ class Commander:
     # -- internals ------------------------------------------------------------------------
 
     def _set_mode(self, mode: Px4Mode) -> None:
-        if mode is not self.mode:
-            self.mode = mode
-            self.mode_log.append((self.t_s, mode))
+        self.mode = mode
+        if self.wire_mode is not self.mode_log[-1][1]:
+            self.mode_log.append((self.t_s, self.wire_mode))
         s = self.vehicle.state()
         self._hold_point = None
         self._hold_yaw_rad = s.yaw_rad
         self._entry_point = (s.north_m, s.east_m, s.down_m)
         if mode is Px4Mode.RTL:
             self._rtl_phase = "climb"
-            self._rtl_down_m = min(s.down_m, self.home_ned_m[2] - self.params.get("RTL_RETURN_ALT"))
+            self._rtl_down_m = min(s.down_m, self.home_ned_m[2] - self._rtl_return_alt_m())
 
     def _disarm(self) -> None:
         self.armed = False
@@ -433,8 +460,7 @@ class Commander:
                 and abs(s.vel_down_m_s) < 0.2
             ):
                 self.landed_state = LandedState.IN_AIR
-                self._set_mode(Px4Mode.HOLD)
-                self._hold_point = self._takeoff_point
+                self._takeoff_complete()
             return
         landing = self.mode is Px4Mode.LAND or (
             self.mode is Px4Mode.RTL and self._rtl_phase == "land"

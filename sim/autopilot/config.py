@@ -22,8 +22,11 @@ DEFAULT_STREAM_RATES_HZ: Mapping[str, float] = MappingProxyType(
         "GPS_RAW_INT": 5.0,
         "BATTERY_STATUS": 1.0,
         "ALTITUDE": 10.0,
+        "EKF_STATUS_REPORT": 0.0,  # ArduPilot's; PX4 sends none
     }
 )
+
+AUTOPILOTS = ("px4", "ardupilot")
 
 
 class AutopilotConfigError(ValueError):
@@ -39,7 +42,11 @@ class AutopilotConfig:
     1 Hz heartbeat phase). ``rc_present`` False makes Position/Altitude/Stabilized
     unavailable, as on a vehicle without an RC link. ``speed_factor`` runs simulated
     time faster (>1) or slower than the wall clock; stream rates stay in wall time.
+    ``autopilot`` picks the personality: ``px4`` or ``ardupilot`` (ArduCopter), which
+    has its own modes, parameters and default stream rates (``sim.autopilot.ardupilot``).
     """
+
+    autopilot: str = "px4"
 
     home_lat_deg: float = 47.397742
     home_lon_deg: float = 8.545594
@@ -54,11 +61,13 @@ class AutopilotConfig:
     battery_capacity_mah: float = 5000.0
     battery_cells: int = 4
     hover_current_a: float = 15.0
-    stream_rates_hz: Mapping[str, float] = field(
-        default_factory=lambda: dict(DEFAULT_STREAM_RATES_HZ)
-    )
+    stream_rates_hz: Mapping[str, float] = field(default_factory=dict)  # overrides
 
     def __post_init__(self) -> None:
+        if self.autopilot not in AUTOPILOTS:
+            raise AutopilotConfigError(
+                f"autopilot must be one of {', '.join(AUTOPILOTS)}, got {self.autopilot!r}"
+            )
         if not -90.0 <= self.home_lat_deg <= 90.0:
             raise AutopilotConfigError(
                 f"home_lat_deg must be in [-90, 90], got {self.home_lat_deg}"
@@ -96,6 +105,14 @@ class AutopilotConfig:
             if not (math.isfinite(rate) and rate >= 0.0):
                 raise AutopilotConfigError(f"stream rate of {name} must be >= 0 Hz, got {rate}")
 
+    def default_rate_hz(self, name: str) -> float:
+        """The personality's default rate of a stream (what SET_MESSAGE_INTERVAL 0 restores)."""
+        if self.autopilot == "ardupilot":
+            from sim.autopilot.ardupilot import ARDUCOPTER_STREAM_RATES_HZ
+
+            return ARDUCOPTER_STREAM_RATES_HZ[name]
+        return DEFAULT_STREAM_RATES_HZ[name]
+
     def stream_rate_hz(self, name: str) -> float:
-        """Configured rate of a stream (PX4's default when not overridden)."""
-        return float(self.stream_rates_hz.get(name, DEFAULT_STREAM_RATES_HZ[name]))
+        """Configured rate of a stream (the personality's default when not overridden)."""
+        return float(self.stream_rates_hz.get(name, self.default_rate_hz(name)))

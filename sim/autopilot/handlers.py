@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from sim.autopilot.ardupilot import DATA_STREAM_GROUPS, ArduCopterCommander, CopterMode
 from sim.autopilot.commander import MavResult, OffboardSetpoint
 from sim.autopilot.modes import Px4Mode
 from sim.autopilot.params import ParamError
@@ -53,6 +54,7 @@ class MessageHandler:
 
     def __init__(self, vehicle: SimVehicle) -> None:
         self._vehicle = vehicle
+        self._ardupilot = vehicle.config.autopilot == "ardupilot"
         self.ignored_setpoints = 0
 
     def handle(self, msg: Any, link: MavlinkUdpLink) -> None:
@@ -68,6 +70,8 @@ class MessageHandler:
             self._param_list(msg, link)
         elif kind == "PARAM_SET":
             self._param_set(msg, link)
+        elif kind == "REQUEST_DATA_STREAM" and self._ardupilot:
+            self._data_stream(msg)
         elif kind == "PING":
             if msg.target_system == 0:
                 link.send(
@@ -158,6 +162,57 @@ class MessageHandler:
             link.send(follow_up)
 
     def _run_command(self, command: int, p: list[float]) -> tuple[MavResult, Any]:
+        if self._ardupilot:
+            answer = self._run_ardupilot_command(command, p)
+            if answer is not None:
+                return answer
+        return self._run_common_command(command, p)
+
+    def _run_ardupilot_command(self, command: int, p: list[float]) -> tuple[MavResult, Any] | None:
+        """ArduCopter's own reading of a command, or None where it reads as PX4's."""
+        v = self._vehicle
+        c = v.commander
+        assert isinstance(c, ArduCopterCommander)
+        if command == mavlink.MAV_CMD_NAV_TAKEOFF:  # param 7: metres above home
+            with v.lock:
+                return c.takeoff(p[6] if math.isfinite(p[6]) else None), None
+        if command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            with v.lock:
+                return c.set_copter_mode(CopterMode.RTL), None
+        if command == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
+            with v.lock:
+                return c.set_copter_mode(CopterMode.LOITER), None
+        if command == mavlink.MAV_CMD_DO_SET_MODE:
+            try:
+                mode = CopterMode(int(p[1])) if int(p[0]) & 1 else None
+            except ValueError:
+                mode = None
+            if mode is None:
+                return MavResult.FAILED, None
+            with v.lock:
+                return c.set_copter_mode(mode), None
+        if command == mavlink.MAV_CMD_DO_CHANGE_SPEED:
+            if math.isfinite(p[1]) and p[1] > 0.0:
+                v.params.set("WPNAV_SPEED", p[1] * 100.0)
+                return MavResult.ACCEPTED, None
+            return MavResult.FAILED, None
+        if command == mavlink.MAV_CMD_REQUEST_MESSAGE and int(p[0]) == 242:
+            with v.lock:
+                healthy = c.health_ok
+            if not healthy:  # no home yet: accepted, nothing sent
+                return MavResult.ACCEPTED, None
+        return None
+
+    def _data_stream(self, msg: Any) -> None:
+        """REQUEST_DATA_STREAM: a group's rate (ArduPilot's legacy stream requests)."""
+        if not _for_us(msg):
+            return
+        names = DATA_STREAM_GROUPS.get(int(msg.req_stream_id), ())
+        rate = float(msg.req_message_rate) if int(msg.start_stop) else 0.0
+        for name in names:
+            self._vehicle.scheduler.set_rate(name, max(0.0, min(rate, 50.0)))
+
+    def _run_common_command(self, command: int, p: list[float]) -> tuple[MavResult, Any]:
         v = self._vehicle
         c = v.commander
         if command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
@@ -199,7 +254,7 @@ class MessageHandler:
         if command == mavlink.MAV_CMD_REQUEST_MESSAGE:
             return self._request_message(int(p[0]))
         if command == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            return MavResult.ACCEPTED, autopilot_version(v.uid)
+            return MavResult.ACCEPTED, autopilot_version(v.uid, v.config.autopilot)
         return MavResult.UNSUPPORTED, None
 
     def _set_interval(self, msg_id: int, interval_us: float) -> MavResult:
@@ -218,7 +273,7 @@ class MessageHandler:
     def _request_message(self, msg_id: int) -> tuple[MavResult, Any]:
         v = self._vehicle
         if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            return MavResult.ACCEPTED, autopilot_version(v.uid)
+            return MavResult.ACCEPTED, autopilot_version(v.uid, v.config.autopilot)
         name = _STREAM_BY_ID.get(msg_id)
         if name is None:
             return MavResult.UNSUPPORTED, None
@@ -234,9 +289,10 @@ class MessageHandler:
 
         store = self._vehicle.params
         spec = store.spec(name)
+        value = store.get(name)  # ArduPilot casts integers to float; PX4 copies their bytes
         return mavlink.MAVLink_param_value_message(
             name.encode("ascii"),
-            encode_param_value(store.get(name), spec.is_int),
+            value if self._ardupilot else encode_param_value(value, spec.is_int),
             spec.mav_type,
             len(store),
             store.index(name),
@@ -271,7 +327,10 @@ class MessageHandler:
         name = _param_name(msg.param_id)
         try:
             spec = store.spec(name)
-            store.set(name, decode_param_value(float(msg.param_value), int(msg.param_type)))
+            raw = float(msg.param_value)
+            store.set(
+                name, raw if self._ardupilot else decode_param_value(raw, int(msg.param_type))
+            )
         except ParamError as exc:
             _LOG.info("PARAM_SET: %s", exc)
             return

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
+from pymavlink.dialects.v20 import ardupilotmega as apm
 from pymavlink.dialects.v20 import common as mavlink
 
 from sim.autopilot.battery import BatteryState
-from sim.autopilot.modes import LandedState, Px4Mode, base_mode
+from sim.autopilot.modes import LandedState, base_mode
 from sim.dynamics import MulticopterState
 
 __all__ = [
@@ -44,7 +46,29 @@ MESSAGE_IDS: dict[str, int] = {
     "GPS_RAW_INT": mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
     "BATTERY_STATUS": mavlink.MAVLINK_MSG_ID_BATTERY_STATUS,
     "ALTITUDE": mavlink.MAVLINK_MSG_ID_ALTITUDE,
+    "EKF_STATUS_REPORT": apm.MAVLINK_MSG_ID_EKF_STATUS_REPORT,
 }
+
+ARDUPILOT_SW_VERSION = 0x040602FF  # reads as ArduCopter 4.6.2 (official)
+# SYS_STATUS bits ArduCopter reports: gyro, accel, mag, baro, GPS, battery, AHRS, pre-arm.
+ARDUPILOT_SENSORS = 0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x20000 | 0x200000 | 0x10000000
+_ARDUPILOT_NO_FIX = ARDUPILOT_SENSORS & ~(0x20 | 0x200000 | 0x10000000)
+ARDUPILOT_CAPABILITIES = (
+    mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
+)
+# EKF_STATUS_REPORT flags of a healthy EKF with GPS: attitude, velocities, relative and
+# absolute horizontal position, vertical position, predicted positions.
+EKF_HEALTHY_FLAGS = 1 | 2 | 4 | 8 | 16 | 32 | 256 | 512
+EKF_ATTITUDE_ONLY = 1 | 1024  # ... and UNINITIALIZED: no position yet
+# AUTO, GUIDED, LOITER, RTL, POSHOLD, BRAKE, SMART_RTL: the position controller flies them.
+_GUIDED_FLAG_MODES = frozenset({3, 4, 5, 6, 16, 17, 21})
 
 
 @dataclass(frozen=True)
@@ -52,7 +76,7 @@ class Snapshot:
     """Everything the telemetry needs, taken under the vehicle lock."""
 
     state: MulticopterState
-    reported_mode: Px4Mode
+    reported_mode: Any  # the personality's mode: a Px4Mode or a CopterMode
     armed: bool
     landed_state: LandedState
     health_ok: bool
@@ -63,6 +87,12 @@ class Snapshot:
     origin_lon_deg: float
     origin_alt_amsl_m: float
     attitude_nan: bool = False
+    autopilot: str = "px4"
+
+    @property
+    def ardupilot(self) -> bool:
+        """Whether the vehicle speaks as ArduCopter."""
+        return self.autopilot == "ardupilot"
 
 
 def ned_to_global(
@@ -90,6 +120,8 @@ def _heading_cdeg(yaw_rad: float) -> int:
 
 
 def _heartbeat(snap: Snapshot) -> object:
+    if snap.ardupilot:
+        return _ardupilot_heartbeat(snap)
     if not snap.health_ok:
         status = mavlink.MAV_STATE_BOOT
     elif snap.armed:
@@ -106,12 +138,37 @@ def _heartbeat(snap: Snapshot) -> object:
     )
 
 
+def _ardupilot_heartbeat(snap: Snapshot) -> object:
+    if not snap.health_ok:
+        status = mavlink.MAV_STATE_BOOT
+    elif snap.landed_state is LandedState.ON_GROUND:
+        status = mavlink.MAV_STATE_STANDBY
+    else:
+        status = mavlink.MAV_STATE_ACTIVE
+    custom = int(snap.reported_mode.custom_mode)
+    flags = (
+        mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+        | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+        | (mavlink.MAV_MODE_FLAG_GUIDED_ENABLED if custom in _GUIDED_FLAG_MODES else 0)
+        | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if snap.armed else 0)
+    )
+    return mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, flags, custom, status, 3
+    )
+
+
 def _sys_status(snap: Snapshot) -> object:
-    health = SENSORS_PRESENT if snap.health_ok else _SENSORS_NO_FIX
+    present = ARDUPILOT_SENSORS if snap.ardupilot else SENSORS_PRESENT
+    if snap.ardupilot:
+        # The pre-arm bit is healthy when armed or when the checks pass (ArduPilot's rule).
+        health = ARDUPILOT_SENSORS if (snap.health_ok or snap.armed) else _ARDUPILOT_NO_FIX
+    else:
+        health = SENSORS_PRESENT if snap.health_ok else _SENSORS_NO_FIX
     b = snap.battery
     return mavlink.MAVLink_sys_status_message(
-        SENSORS_PRESENT,
-        SENSORS_PRESENT,
+        present,
+        present,
         health,
         200,
         int(b.voltage_v * 1000.0),
@@ -240,6 +297,13 @@ def _altitude(snap: Snapshot) -> object:
     )
 
 
+def _ekf_status(snap: Snapshot) -> object | None:
+    if not snap.ardupilot:
+        return None
+    flags = EKF_HEALTHY_FLAGS if snap.health_ok else EKF_ATTITUDE_ONLY
+    return apm.MAVLink_ekf_status_report_message(flags, 0.1, 0.1, 0.1, 0.05, 0.0, 0.0)
+
+
 _BUILDERS = {
     "HEARTBEAT": _heartbeat,
     "SYS_STATUS": _sys_status,
@@ -251,6 +315,7 @@ _BUILDERS = {
     "GPS_RAW_INT": _gps_raw,
     "BATTERY_STATUS": _battery_status,
     "ALTITUDE": _altitude,
+    "EKF_STATUS_REPORT": _ekf_status,
 }
 
 
@@ -259,11 +324,12 @@ def build_message(name: str, snap: Snapshot) -> object | None:
     return _BUILDERS[name](snap)
 
 
-def autopilot_version(uid: int) -> object:
-    """AUTOPILOT_VERSION as PX4 answers REQUEST_MESSAGE 148."""
+def autopilot_version(uid: int, autopilot: str = "px4") -> object:
+    """AUTOPILOT_VERSION as PX4 (or ArduCopter) answers REQUEST_MESSAGE 148."""
+    ardupilot = autopilot == "ardupilot"
     return mavlink.MAVLink_autopilot_version_message(
-        AUTOPILOT_CAPABILITIES,
-        FLIGHT_SW_VERSION,
+        ARDUPILOT_CAPABILITIES if ardupilot else AUTOPILOT_CAPABILITIES,
+        ARDUPILOT_SW_VERSION if ardupilot else FLIGHT_SW_VERSION,
         0,
         0,
         0,

@@ -19,12 +19,13 @@ from typing import Any, NamedTuple
 
 from follow.geometry import Pose
 from follow.types import FlightMode
+from sim.autopilot.ardupilot import ARDUCOPTER_PARAMS, ArduCopterCommander
 from sim.autopilot.commander import Commander
 from sim.autopilot.config import DEFAULT_STREAM_RATES_HZ, AutopilotConfig
 from sim.autopilot.handlers import MessageHandler
 from sim.autopilot.link import MavlinkUdpLink
 from sim.autopilot.modes import LandedState, Px4Mode
-from sim.autopilot.params import ParamStore
+from sim.autopilot.params import DEFAULT_PARAMS, ParamStore
 from sim.autopilot.scheduler import PeriodicScheduler, RateStats
 from sim.autopilot.telemetry import Snapshot, build_message
 from sim.dynamics import DynamicsConfig, Multicopter, WindConfig
@@ -116,15 +117,16 @@ class VehicleTruth:
     t_monotonic_s: float
     pose: Pose
     velocity_ned_m_s: tuple[float, float, float]
-    mode: FlightMode
-    px4_mode: Px4Mode
-    reported_mode: Px4Mode  # what the heartbeat shows now (lags ``px4_mode``)
+    mode: FlightMode  # as MAVSDK reports the autopilot's mode
+    px4_mode: Px4Mode  # the behaviour flying it (PX4's mode; ArduCopter's mapped onto it)
+    reported_mode: Any  # the personality's mode the heartbeat shows now (lags ``mode``)
     armed: bool
     in_air: bool
     landed_state: LandedState
     home_ned_m: tuple[float, float, float]
     battery_remaining_frac: float
-    mode_changes: tuple[tuple[float, Px4Mode], ...]  # (monotonic time, mode)
+    mode_changes: tuple[tuple[float, Any], ...]  # (monotonic time, personality's mode)
+    autopilot_mode: str = ""  # the personality's mode by name (HOLD, GUIDED, BRAKE ...)
 
 
 class SimVehicle:
@@ -164,7 +166,8 @@ class SimVehicle:
             if setpoint_log_path is not None
             else None
         )
-        self.params = ParamStore(params)
+        ardupilot = self.config.autopilot == "ardupilot"
+        self.params = ParamStore(params, specs=ARDUCOPTER_PARAMS if ardupilot else DEFAULT_PARAMS)
         self.uid = 0x5157_0000 + (seed & 0xFFFF)
         self._multicopter = Multicopter(
             dynamics,
@@ -174,7 +177,9 @@ class SimVehicle:
             start_east_m=start_east_m,
             start_yaw_rad=math.radians(start_yaw_deg),
         )
-        self.commander = Commander(self._multicopter, self.params, self.config)
+        commander_class = ArduCopterCommander if ardupilot else Commander
+        self.commander = commander_class(self._multicopter, self.params, self.config)
+        self._home_sent: tuple[float, float, float] | None = None
         self.lock = threading.RLock()
         self._host = host
         self._ports = {"api": api_port} | ({"gcs": gcs_port} if gcs_port else {})
@@ -204,7 +209,13 @@ class SimVehicle:
         constructor (ports, dynamics, config).
         """
         v, w = scenario.vehicle, scenario.wind
-        merged = {"MIS_TAKEOFF_ALT": float(v.takeoff_alt_m)} | dict(params or {})
+        config = kwargs.get("config")
+        takeoff = (
+            {}
+            if config is not None and config.autopilot == "ardupilot"
+            else {"MIS_TAKEOFF_ALT": float(v.takeoff_alt_m)}
+        )
+        merged = takeoff | dict(params or {})
         kwargs.setdefault("seed", int(scenario.seed))
         return cls(
             params=merged,
@@ -295,7 +306,7 @@ class SimVehicle:
                 t_monotonic_s=now,
                 pose=s.pose,
                 velocity_ned_m_s=(s.vel_north_m_s, s.vel_east_m_s, s.vel_down_m_s),
-                mode=c.mode.flight_mode,
+                mode=c.wire_mode.flight_mode,
                 px4_mode=c.mode,
                 reported_mode=c.reported_mode(),
                 armed=c.armed,
@@ -304,6 +315,7 @@ class SimVehicle:
                 home_ned_m=c.home_ned_m,
                 battery_remaining_frac=c.battery_state().remaining_frac,
                 mode_changes=mode_changes,
+                autopilot_mode=c.wire_mode.name,
             )
 
     def setpoint_log(self) -> list[SetpointRecord]:
@@ -386,17 +398,30 @@ class SimVehicle:
                 origin_lon_deg=self.config.home_lon_deg,
                 origin_alt_amsl_m=self.config.home_alt_amsl_m,
                 attitude_nan=self.params.get_int("SIM_ATT_NAN") == 1,
+                autopilot=self.config.autopilot,
             )
 
     def _stream_sender(self, name: str) -> Callable[[], None]:
         def send() -> None:
-            message = build_message(name, self.snapshot())
+            snap = self.snapshot()
+            message = build_message(name, snap)
             if message is None:
                 return
             for link in list(self.links.values()):
                 link.send(message)
+            if name == "HEARTBEAT" and snap.ardupilot and snap.health_ok:
+                self._send_home_if_changed(snap)
 
         return send
+
+    def _send_home_if_changed(self, snap: Snapshot) -> None:
+        """ArduPilot streams no HOME_POSITION: it sends one when home is set or moves."""
+        if snap.home_ned_m == self._home_sent:
+            return
+        self._home_sent = snap.home_ned_m
+        message = build_message("HOME_POSITION", snap)
+        for link in list(self.links.values()):
+            link.send(message)
 
     def _physics_loop(self) -> None:
         period = 1.0 / self.config.physics_rate_hz
@@ -408,7 +433,7 @@ class SimVehicle:
             while next_tick <= now and steps < _MAX_CATCH_UP_STEPS:
                 with self.lock:
                     self.commander.step(dt_sim)
-                    mode = self.commander.mode
+                    mode = self.commander.wire_mode
                 if mode is not self._logged_mode:
                     self._logged_mode = mode
                     self.record_command(f"mode:{mode.name}", 0, 0, [0.0, 0.0, 0.0], 0)
