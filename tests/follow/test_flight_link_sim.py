@@ -268,3 +268,25 @@ def test_pilot_hold_then_stop_setpoints_ends_the_stream() -> None:
     with vehicle:
         asyncio.run(scenario())
     assert vehicle.truth().mode is FlightMode.HOLD
+
+
+def test_ardupilot_health_gate_names_what_arducopter_reports_missing() -> None:
+    port = _free_udp_port()
+    config = AutopilotConfig(boot_health_delay_s=60.0, autopilot="ardupilot")
+    link = MavsdkFlightLink(_config(port, health_timeout_s=3.0))
+
+    async def scenario() -> str:
+        with pytest.raises(FlightLinkHealthError) as caught:
+            await link.connect()
+        return str(caught.value)
+
+    with SimVehicle(api_port=port, config=config):
+        message = asyncio.run(scenario())
+    # ArduCopter before its EKF has GPS: the link asked for the streams and read them.
+    assert "not ready to fly" in message
+    assert "pre-arm checks (SYS_STATUS)" in message, message
+    assert "EKF absolute horizontal position" in message, message
+    assert "GPS 3D fix (fix type 1)" in message, message
+    assert "MAVSDK health" not in message, message
+    assert link.autopilot == "ardupilot"
+    assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1
