@@ -54,12 +54,15 @@ KEYS = (
 )  # fmt: skip
 
 
-async def _fly(name: str, tracker: str, duration_s: float) -> dict[str, Any]:
+async def _fly(
+    name: str, tracker: str, duration_s: float, extra: list[str], autopilot: str
+) -> dict[str, Any]:
     port = free_udp_port()
     overrides = [
         f"sim.scenario={REPO_ROOT / 'configs' / 'scenarios' / f'{name}.yaml'}",
         f"sim.api_port={port}", f"flight.url=udpin://127.0.0.1:{port}",
-        "flight.land_on_exit=false", *SCENARIO_OVERRIDES[name],
+        "flight.land_on_exit=false", f"sim.vehicle_autopilot={autopilot}",
+        *SCENARIO_OVERRIDES[name], *extra,
     ]  # fmt: skip
     if tracker == "oracle":
         overrides.append("tracker.type=oracle")
@@ -81,12 +84,18 @@ def main() -> None:
     parser.add_argument("--tracker", choices=("siamapn", "oracle"), default="siamapn")
     parser.add_argument("--duration", type=float, default=40.0, metavar="S")
     parser.add_argument("--only", nargs="*", default=None)
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="a config override for every scenario, after the scenario's own (repeatable)",
+    )
+    parser.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
+                        help="the sim vehicle's personality")
     args = parser.parse_args()
     rows = []
     for name in args.only or list(SCENARIO_OVERRIDES):
         t0 = time.monotonic()
-        out = asyncio.run(_fly(name, args.tracker, args.duration))
-        out = {"scenario": name, "tracker": args.tracker, **out}
+        out = asyncio.run(_fly(name, args.tracker, args.duration, args.set, args.autopilot))
+        out = {"scenario": name, "tracker": args.tracker, "autopilot": args.autopilot, **out}
         print(json.dumps(out, default=str), flush=True)
         print(f"  ({name}: {time.monotonic() - t0:.0f} s)", file=sys.stderr, flush=True)
         rows.append(out)
