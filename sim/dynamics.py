@@ -418,9 +418,10 @@ class Multicopter:
             vn *= c.speed_tracking_ratio
             ve *= c.speed_tracking_ratio
         speed = math.hypot(vn, ve)
-        if speed > c.max_speed_xy_m_s:
-            vn *= c.max_speed_xy_m_s / speed
-            ve *= c.max_speed_xy_m_s / speed
+        cap = t.max_speed_xy_m_s or c.max_speed_xy_m_s  # the autopilot's limit, if it says
+        if speed > cap:
+            vn *= cap / speed
+            ve *= cap / speed
         return vn, ve
 
     def _vertical_velocity_setpoint(self, t: ControlTarget, dt_s: float) -> float:

@@ -343,3 +343,7 @@ class ArduCopterCommander(Commander):
 
     def _takeoff_climb_m_s(self) -> float:
         return self.params.get("WPNAV_SPEED_UP") / 100.0
+
+    def _velocity_cap_m_s(self) -> float | None:
+        """No autopilot cap on GUIDED velocity targets is modelled: the airframe's only."""
+        return None

@@ -341,7 +341,12 @@ class Commander:
             yaw_rad=yaw_rad,
             yaw_rate_rad_s=yaw_rate or 0.0,
             offboard_velocity=True,
+            max_speed_xy_m_s=self._velocity_cap_m_s(),
         )
+
+    def _velocity_cap_m_s(self) -> float | None:
+        """The fastest horizontal velocity setpoint flown (MPC_XY_VEL_MAX)."""
+        return self.params.get("MPC_XY_VEL_MAX")
 
     def _rtl_target(self, s: MulticopterState) -> ControlTarget:
         home_n, home_e, _ = self.home_ned_m

@@ -15,6 +15,10 @@ from pymavlink import mavutil
 from follow.logs import FlightLog, LogError, read_flight_log, read_tlog, read_ulog
 from follow.logs.ulog import timestamp_outliers
 
+# Module-scoped state: its tests stay on one worker under pytest-xdist.
+pytestmark = pytest.mark.xdist_group("test_logs")
+
+
 COPTER = "ardupilot_sitl_copter_guided_gesture.tlog"
 QUADPLANE = "ardupilot_sitl_quadplane_vtol.tlog"
 PX4_SITL = "px4_sitl_quad_takeoff_rtl.ulg"

@@ -19,6 +19,10 @@ from follow.recording import read_recording
 from follow.replay import ReplaySettings, run_replay
 from tests.follow.app_harness import app_config
 
+# Module-scoped state: its tests stay on one worker under pytest-xdist.
+pytestmark = pytest.mark.xdist_group("test_replay_flight")
+
+
 AXES = ("forward_m_s", "right_m_s", "down_m_s", "yaw_rate_deg_s")
 FAST = ReplaySettings(write_video=False, progress=False)
 

@@ -20,7 +20,11 @@ from sim.camera import SimCamera
 from sim.scenario import load_scenario
 from tests.conftest import REPO_ROOT
 
-pytestmark = [pytest.mark.integration, pytest.mark.timeout(180)]
+pytestmark = [
+    pytest.mark.integration,
+    pytest.mark.timeout(180),
+    pytest.mark.xdist_group("test_sources_sim"),
+]
 
 
 @pytest.fixture(scope="module")

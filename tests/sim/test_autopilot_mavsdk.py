@@ -22,7 +22,7 @@ from sim.autopilot import AutopilotConfig, Px4Mode, SimVehicle
 from sim.dynamics import DynamicsConfig
 from tests.sim.mavsdk_helpers import MavsdkSession, first_matching, free_udp_port
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.xdist_group("test_autopilot_mavsdk")]
 
 TAKEOFF_ALT_M = 3.0
 OFFBOARD_LOSS_S = 1.0

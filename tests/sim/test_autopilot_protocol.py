@@ -15,6 +15,10 @@ from sim.autopilot import AutopilotConfig, Px4Mode, SimVehicle
 from sim.autopilot.params import MAV_PARAM_TYPE_INT32, encode_param_value
 from tests.sim.mavsdk_helpers import free_udp_port
 
+# Module-scoped state: its tests stay on one worker under pytest-xdist.
+pytestmark = pytest.mark.xdist_group("test_autopilot_protocol")
+
+
 NAN = math.nan
 
 

@@ -7,6 +7,9 @@ import torch
 
 from tracker import build_siamapn
 
+# Module-scoped state: its tests stay on one worker under pytest-xdist.
+pytestmark = pytest.mark.xdist_group("test_model_shapes")
+
 
 @pytest.fixture(scope="module")
 def model():

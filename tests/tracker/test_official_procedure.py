@@ -9,6 +9,9 @@ from tests.tracker.helpers import moving_sequence, trained_like_model
 from tests.tracker.official_reference import OfficialReference
 from tracker import SiamAPNTracker, TrackerConfig
 
+# Module-scoped state: its tests stay on one worker under pytest-xdist.
+pytestmark = pytest.mark.xdist_group("test_official_procedure")
+
 
 @pytest.fixture(scope="module")
 def model():

@@ -20,6 +20,10 @@ from tracker.weights import load_weights
 pytest.importorskip("onnxruntime")
 pytest.importorskip("onnx")
 
+# Module-scoped state: its tests stay on one worker under pytest-xdist.
+pytestmark = pytest.mark.xdist_group("test_onnx_runtime")
+
+
 FRAMES = 25  # per sequence: the suite's share; docs/tracker.md has the full sequences
 
 

@@ -18,6 +18,9 @@ from tracker import (
     TrackResult,
 )
 
+# Module-scoped state: its tests stay on one worker under pytest-xdist.
+pytestmark = pytest.mark.xdist_group("test_siamapn_tracker")
+
 
 @pytest.fixture(scope="module")
 def model():
