@@ -83,6 +83,7 @@ def _result_name(exc: BaseException) -> str:
 
 _ARDUPILOT_MESSAGES = ("HEARTBEAT", "SYS_STATUS", "EKF_STATUS_REPORT", "GPS_RAW_INT")
 _ARDUPILOT_HEALTH_HZ = 2.0
+_RE_REQUEST_S = 5.0  # the least time between two rounds of stream requests to ArduPilot
 
 
 def _missing_for_flight(t: Telemetry, health_missing: list[str] | None = None) -> list[str]:
@@ -450,7 +451,31 @@ class MavsdkFlightLink:
 
     async def _request_ardupilot_rates(self, t: TelemetryAsync, hz: float) -> None:
         """ArduCopter streams only HEARTBEAT until asked (its SRx_ rates default to 0):
-        ask for every stream the app reads (MAVSDK sends SET_MESSAGE_INTERVAL)."""
+        ask for every stream the app reads (MAVSDK sends SET_MESSAGE_INTERVAL), and ask
+        again when local position stops while heartbeats still come (a rebooted autopilot
+        forgets the rates; a request can be lost), at most every ``_RE_REQUEST_S``."""
+        await self._ask_ardupilot_rates(t, hz)
+        last_count, last_change_s, asked_s = -1, self._clock_s(), self._clock_s()
+        while True:
+            await asyncio.sleep(1.0)
+            now = self._clock_s()
+            count = self._fold.stream_counts().get("position", 0)
+            if count != last_count:
+                last_count, last_change_s = count, now
+                continue
+            heartbeats_fresh = now - self._fold.last_update_s < 1.5
+            if (
+                heartbeats_fresh
+                and now - last_change_s > 2.0
+                and now - asked_s > _RE_REQUEST_S
+                and self.telemetry().connected
+            ):
+                _log.warning("no local position from the autopilot for %.0f s: asking for "
+                             "its streams again", now - last_change_s)  # fmt: skip
+                asked_s = now
+                await self._ask_ardupilot_rates(t, hz)
+
+    async def _ask_ardupilot_rates(self, t: TelemetryAsync, hz: float) -> None:
         for label, request, rate_hz in (
             ("position_velocity_ned", t.set_rate_position_velocity_ned, hz),
             ("attitude_euler", t.set_rate_attitude_euler, hz),

@@ -290,3 +290,28 @@ def test_ardupilot_health_gate_names_what_arducopter_reports_missing() -> None:
     assert "MAVSDK health" not in message, message
     assert link.autopilot == "ardupilot"
     assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1
+
+
+def test_ardupilot_streams_asked_for_again_after_the_autopilot_restarts() -> None:
+    port = _free_udp_port()
+    config = AutopilotConfig(boot_health_delay_s=0.2, autopilot="ardupilot")
+    link = MavsdkFlightLink(_config(port), require_health=False)
+
+    async def scenario() -> tuple[bool, bool]:
+        with SimVehicle(api_port=port, config=config):
+            await link.connect()
+            first = await link.wait_telemetry(lambda t: t.t_position_s > 0, 10.0)
+        await link.wait_telemetry(lambda t: not t.connected, 10.0)
+        # A rebooted ArduCopter streams only heartbeats until it is asked again.
+        with SimVehicle(api_port=port, config=config):
+            since_s = time.monotonic()
+            again = await link.wait_telemetry(
+                lambda t: t.connected and t.t_position_s > since_s, 20.0
+            )
+        await link.close()
+        return first, again
+
+    first, again = asyncio.run(scenario())
+    assert first, "no local position from the first autopilot"
+    assert again, "local position did not come back after the autopilot restarted"
+    assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1

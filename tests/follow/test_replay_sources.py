@@ -62,10 +62,12 @@ def test_video_and_tlog_replay(shared_data: Path, tmp_path: Path) -> None:
     video = tmp_path / "flight.mp4"
     box = _write_video(video, 40)
     out = tmp_path / "ext"
+    # SiamAPN, not MIL: MIL samples at random (OpenCV's RNG; not reproducible even when
+    # seeded) and drifted off this clip's box in some runs.
     status = main([
         "replay", "--video", str(video), "--tlog", str(shared_data / TLOG),
         "--time-offset", str(OFFSET_S), "--init", ",".join(f"{v:g}" for v in box),
-        "--tracker", "mil", "--out", str(out), "--no-progress",
+        "--tracker", "siamapn", "--out", str(out), "--no-progress",
     ])  # fmt: skip
     assert status == 0
     summary = json.loads((out / "summary.json").read_text())
