@@ -85,11 +85,18 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=40.0, metavar="S")
     parser.add_argument("--only", nargs="*", default=None)
     parser.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="a config override for every scenario, after the scenario's own (repeatable)",
     )
-    parser.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
-                        help="the sim vehicle's personality")
+    parser.add_argument(
+        "--autopilot",
+        choices=("px4", "ardupilot"),
+        default="px4",
+        help="the sim vehicle's personality",
+    )
     args = parser.parse_args()
     rows = []
     for name in args.only or list(SCENARIO_OVERRIDES):
