@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import faulthandler
 import itertools
 import json
 import socket
+import sys
 import time
 from collections.abc import AsyncIterator, Callable
 from pathlib import Path
@@ -91,7 +93,20 @@ async def running_app(
         yield app, task
     finally:
         app.request_stop("test finished")
-        await asyncio.wait_for(asyncio.shield(task), 90.0)
+        try:
+            await asyncio.wait_for(asyncio.shield(task), 90.0)
+        except TimeoutError:
+            _dump_stuck_shutdown(task)
+            raise
+
+
+def _dump_stuck_shutdown(task: asyncio.Task[Any]) -> None:
+    """An app that did not stop in time: print every thread's stack and every task's."""
+    print("the app did not stop within 90 s; threads:", file=sys.stderr)
+    faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+    for other in asyncio.all_tasks():
+        print(f"task {other.get_name()}:", file=sys.stderr)
+        other.print_stack(limit=8, file=sys.stderr)
 
 
 async def wait_until(
