@@ -1,9 +1,9 @@
 """The app flying the sim vehicle's ArduCopter personality with the real MAVSDK core:
 discovered from the heartbeat (no config flag), health judged from ArduPilot's own reports,
 arm and take-off in GUIDED, following with GUIDED velocity targets, a lost target (LOST,
-then HOLD as BRAKE), a pilot's takeover (any mode out of GUIDED), and ``follow run`` with
-configs/ardupilot-sitl.yaml against ``follow sim-vehicle --autopilot ardupilot``, which
-takes off, follows and lands."""
+then HOLD as BRAKE), the dead-man's switch (BRAKE), a pilot's takeover (any mode out of
+GUIDED), and ``follow run`` with configs/ardupilot-sitl.yaml against ``follow sim-vehicle
+--autopilot ardupilot``, which takes off, follows and lands."""
 
 from __future__ import annotations
 
@@ -135,6 +135,26 @@ def test_follows_arducopter_loses_the_target_and_yields_to_a_pilot(tmp_path: Pat
                 8.0,
                 "GUIDED again",
             )
+            # The control loop hangs 1.5 s: the dead-man's switch brakes the copter.
+            t_block = time.monotonic()
+            app.block_control_loop(1.5)
+            await wait_until(lambda: app.deadman.trips > 0, 5.0, "a dead-man trip")
+            await wait_until(
+                lambda: app.link is not None and app.link.telemetry().autopilot_mode == "BRAKE",
+                5.0,
+                "BRAKE after the trip",
+            )
+            out["deadman_moving_late"] = [
+                r for r in vehicle_setpoints(config)
+                if r.t_monotonic_s > t_block + 1.0 and _moving(r)
+            ]  # fmt: skip
+            await asyncio.wait_for(select_and_engage(), 20.0)
+            await wait_until(
+                lambda: app.link is not None and app.link.telemetry().autopilot_mode == "GUIDED"
+                and app.state == FollowState.FOLLOWING,
+                8.0,
+                "GUIDED after the trip",
+            )  # fmt: skip
             pilot = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255)
             try:
                 await asyncio.to_thread(pilot.wait_heartbeat, timeout=10)
@@ -142,15 +162,23 @@ def test_follows_arducopter_loses_the_target_and_yields_to_a_pilot(tmp_path: Pat
                 pilot.mav.command_long_send(1, 1, 176, 0, 1 | 128, 5, 0, 0, 0, 0, 0)  # LOITER
                 await wait_until(lambda: app.state == FollowState.HOLD, 5.0, "HOLD on takeover")
                 out["takeover_reason"] = app.supervisor.transitions[-1].reason
-                await asyncio.sleep(5.0)
+                t_hold = time.monotonic()
+                await asyncio.sleep(7.0)
             finally:
                 pilot.close()
             out["api_commands_after_pilot"] = [
                 r for r in vehicle_commands(config)
                 if r.link == "api" and r.t_monotonic_s > t_pilot and r.is_mode_command
             ]  # fmt: skip
+            # The app sends one zero setpoint when it yields; MAVSDK resends the latest at
+            # 20 Hz until the heartbeat has shown a mode other than GUIDED for a beat and
+            # offboard started over 3 s ago: only zeros after HOLD, and nothing 6 s on.
+            out["moving_after_takeover"] = [
+                r for r in vehicle_setpoints(config)
+                if r.t_monotonic_s > t_hold + 0.1 and _moving(r)
+            ]  # fmt: skip
             out["setpoints_late"] = [
-                r for r in vehicle_setpoints(config) if r.t_monotonic_s > t_pilot + 4.0
+                r for r in vehicle_setpoints(config) if r.t_monotonic_s > t_pilot + 6.0
             ]
             out["mode_end"] = app.link.telemetry().autopilot_mode
             out["flight_mode_end"] = app.link.telemetry().flight_mode
@@ -165,8 +193,10 @@ def test_follows_arducopter_loses_the_target_and_yields_to_a_pilot(tmp_path: Pat
     assert out["lost_seen"]
     assert out["moving_after_hold"] == [], out["moving_after_hold"][:3]
     assert out["modes_after_fail"] == ["BRAKE"], out["modes_after_fail"]
+    assert out["deadman_moving_late"] == [], out["deadman_moving_late"][:3]
     assert "pilot" in out["takeover_reason"], out["takeover_reason"]
     assert out["api_commands_after_pilot"] == [], out["api_commands_after_pilot"]
+    assert out["moving_after_takeover"] == [], out["moving_after_takeover"][:3]
     assert out["setpoints_late"] == [], out["setpoints_late"][:3]
     assert out["mode_end"] == "LOITER" and out["flight_mode_end"] == FlightMode.LOITER
 
