@@ -19,6 +19,7 @@ import math
 from collections.abc import Callable
 from typing import Any, Protocol
 
+from follow.cancellation import raise_if_cancel_requested
 from follow.config import ConfigError
 from follow.controller import FollowController
 from follow.mqtt.commands import (
@@ -179,3 +180,4 @@ async def command_loop(handler: CommandHandler, mqtt: Any) -> None:
             await mqtt.accept(command)
         else:
             await mqtt.reject(command, reason)
+        raise_if_cancel_requested()  # a cancel lost in aiomqtt's wait_for

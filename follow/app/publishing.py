@@ -18,6 +18,7 @@ import cv2
 from follow.app.live import LiveState
 from follow.app.report import annotate_frame
 from follow.app.tracking import TrackingStats
+from follow.cancellation import raise_if_cancel_requested
 from follow.config import MqttConfig
 from follow.types import FollowState, Frame
 
@@ -114,6 +115,7 @@ async def preview_loop(view: OperatorView, mqtt: Any, config: MqttConfig) -> Non
             await mqtt.publish_preview(
                 jpeg, mqtt.frame_ts_of(frame.t_capture_s), frame.width_px, frame.height_px
             )
+            raise_if_cancel_requested()  # a cancel lost in aiomqtt's wait_for
 
 
 def preview_jpeg(view: OperatorView, frame: Frame, config: MqttConfig) -> bytes | None:

@@ -317,8 +317,9 @@ class MavsdkFlightLink:
             if remaining <= 0:
                 return False
             self._updated.clear()
-            with contextlib.suppress(asyncio.TimeoutError):
-                await asyncio.wait_for(self._updated.wait(), min(remaining, 0.5))
+            with contextlib.suppress(TimeoutError):
+                async with asyncio.timeout(min(remaining, 0.5)):
+                    await self._updated.wait()
         return True
 
     def _start_streams(self) -> None:

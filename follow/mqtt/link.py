@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 import aiomqtt
 from paho.mqtt.subscribeoptions import SubscribeOptions
 
+from follow.cancellation import raise_if_cancel_requested
 from follow.frame_time import frame_ts_of, monotonic_of
 from follow.mqtt.commands import (
     Command,
@@ -172,7 +173,8 @@ class MqttLink:
     async def next_command(self, timeout_s: float | None = None) -> Command | None:
         """The next validated command, in arrival order; None on timeout."""
         try:
-            return await asyncio.wait_for(self._commands.get(), timeout_s)
+            async with asyncio.timeout(timeout_s):
+                return await self._commands.get()
         except TimeoutError:
             return None
 
@@ -202,6 +204,7 @@ class MqttLink:
         next_s = time.monotonic()
         while True:
             await self.publish_state(get_state())
+            raise_if_cancel_requested()  # a cancel lost in aiomqtt's wait_for
             next_s += period_s
             now = time.monotonic()
             if next_s < now:  # fell behind (loaded machine): do not burst to catch up
