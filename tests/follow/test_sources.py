@@ -142,7 +142,8 @@ def test_opencv_stream_reopens_when_it_stops(tmp_path: Path) -> None:
     )
     with OpenCVSource(config) as source:
         deadline = time.monotonic() + 20.0
-        while source.reopens < 2 and time.monotonic() < deadline:
+        # ``reopens`` counts a reopen as it starts, ``opens`` once it succeeded: wait for both.
+        while (source.reopens < 2 or source.opens < 3) and time.monotonic() < deadline:
             source.next_frame(0.2)
         assert source.reopens >= 2 and source.opens >= 3
         assert source.frames_captured >= 10 and not source.ended
