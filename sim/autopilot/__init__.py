@@ -3,6 +3,8 @@
 ``SimVehicle`` runs in-process for tests; ``follow sim-vehicle`` runs it standalone.
 MAVSDK, a ground station or MAVProxy cannot tell it from PX4 SITL for what they use:
 discovery, modes, commands, parameters, telemetry streams and offboard setpoints.
+``AutopilotConfig(autopilot="ardupilot")`` gives it ArduCopter's personality instead
+(``sim.autopilot.ardupilot``).
 """
 
 from sim.autopilot.commander import Commander, MavResult, OffboardSetpoint
