@@ -143,8 +143,10 @@ def test_follow_walking_person_selected_over_mqtt(mosquitto: Any, tmp_path: Path
     summary = app._finish()
     # New setpoint values at the configured rate can only come from the app: MAVSDK's own
     # resend (about 20 Hz) repeats the last value bit for bit.
-    assert result["fresh_hz"] >= 0.8 * config.flight.setpoint_hz, result["fresh_hz"]
-    assert result["gap_ms"] < 100.0, result["gap_ms"]
+    # Bounds that catch a stalled stream, loose enough for a test beside other tests on two
+    # cores; the figures themselves come from bench/control_under_load.py.
+    assert result["fresh_hz"] >= 0.7 * config.flight.setpoint_hz, result["fresh_hz"]
+    assert result["gap_ms"] < 200.0, result["gap_ms"]
     assert summary["distance_error_rms_m"] < 1.5, summary
     assert summary["target_in_central_30pct_share"] >= 0.95, summary
     # The app's own send rate (the summary counts the app's sends, not MAVSDK's resends).

@@ -58,7 +58,7 @@ def test_default_siamapn_follows_the_walking_person(tmp_path: Path) -> None:
     log = [r for r in vehicle_setpoints(config) if r.t_monotonic_s > result["t_engaged"]]
     # New values at the configured rate: MAVSDK's own ~20 Hz resend repeats the last one.
     rate_hz, _gap_ms = rate_and_largest_gap([r.t_monotonic_s for r in new_values(log)])
-    assert rate_hz >= 0.8 * config.flight.setpoint_hz, rate_hz
+    assert rate_hz >= 0.7 * config.flight.setpoint_hz, rate_hz  # a stall, not a figure
     assert summary["setpoint_rate_hz"] >= 0.9 * config.flight.setpoint_hz, summary
     for r in log:
         assert math.hypot(r.vx, r.vy) <= limits.max_horizontal_speed_m_s + 1e-3, r

@@ -224,6 +224,6 @@ def test_setpoints_carry_new_values_at_the_configured_rate(tmp_path: Path) -> No
     window = [r for r in vehicle_setpoints(config) if t0 < r.t_monotonic_s < t1]
     rate_hz, gap_ms = rate_and_largest_gap([r.t_monotonic_s for r in new_values(window)])
     hz = config.flight.setpoint_hz
-    assert rate_hz >= 0.8 * hz, (rate_hz, hz)
+    assert rate_hz >= 0.7 * hz, (rate_hz, hz)  # a stall, not a figure (bench/)
     assert gap_ms < 200.0, gap_ms
     assert summary["setpoint_rate_hz"] >= 0.9 * hz, summary

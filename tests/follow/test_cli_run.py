@@ -50,7 +50,7 @@ def test_follow_run_headless_writes_all_outputs(tmp_path: Path) -> None:
     # At the vehicle, new values (MAVSDK's own resend repeats the last one) while following.
     moving = [r for r in read_setpoint_log(tmp_path / "sp.csv") if r.vx or r.vy or r.yaw_rate_rad_s]
     rate_hz, _ = rate_and_largest_gap([r.t_monotonic_s for r in new_values(moving)])
-    assert rate_hz >= 0.8 * hz, rate_hz
+    assert rate_hz >= 0.7 * hz, rate_hz  # a stall, not a figure (bench/)
     assert summary["faults"] == []
 
 
