@@ -9,8 +9,10 @@ and BRAKE alike as HOLD. So on ArduPilot the link reads these messages itself (M
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
+
+from pymavlink import mavutil
 
 from follow.types import FlightMode
 
@@ -20,13 +22,7 @@ __all__ = [
     "flight_mode_from_copter",
 ]
 
-COPTER_MODE_NAMES: dict[int, str] = {
-    0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL",
-    7: "CIRCLE", 9: "LAND", 11: "DRIFT", 13: "SPORT", 14: "FLIP", 15: "AUTOTUNE", 16: "POSHOLD",
-    17: "BRAKE", 18: "THROW", 19: "AVOID_ADSB", 20: "GUIDED_NOGPS", 21: "SMART_RTL",
-    22: "FLOWHOLD", 23: "FOLLOW", 24: "ZIGZAG", 25: "SYSTEMID", 26: "AUTOROTATE", 27: "AUTO_RTL",
-    28: "TURTLE",
-}  # fmt: skip
+COPTER_MODE_NAMES: dict[int, str] = mavutil.mode_mapping_acm  # pymavlink's, as in the logs
 
 # As MAVSDK maps them, except LOITER: a pilot's mode, told apart from BRAKE (the app's hold).
 _FLIGHT_MODES: dict[int, FlightMode] = {
@@ -77,7 +73,6 @@ class ArduPilotHealth:
     ekf_flags: int | None = None
     gps_fix_type: int | None = None
     armed: bool = False
-    _missing: list[str] = field(default_factory=lambda: ["SYS_STATUS (none received)"])
 
     def on_message(self, name: str, fields: dict[str, Any]) -> None:
         """Fold one decoded message (its fields by MAVLink name)."""
@@ -89,18 +84,14 @@ class ArduPilotHealth:
             self.gps_fix_type = int(fields.get("fix_type", 0))
         elif name == "HEARTBEAT":
             self.armed = bool(int(fields.get("base_mode", 0)) & 128)
-        self._missing = self._judge()
 
     @property
     def ok(self) -> bool:
         """Ready to fly: sensors, pre-arm checks, EKF position and a 3D GPS fix."""
-        return not self._missing
+        return not self.missing()
 
     def missing(self) -> list[str]:
         """What is not yet healthy, in words (empty when ``ok``)."""
-        return list(self._missing)
-
-    def _judge(self) -> list[str]:
         missing: list[str] = []
         s = self.sys_status
         if s is None:

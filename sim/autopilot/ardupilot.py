@@ -181,8 +181,7 @@ class ArduCopterCommander(Commander):
 
     def __init__(self, vehicle: Multicopter, params: ParamStore, config: AutopilotConfig) -> None:
         super().__init__(vehicle, params, config)
-        self.copter_mode = CopterMode.STABILIZE  # as ArduCopter boots
-        self.mode = Px4Mode.HOLD  # on the ground: idle whatever the mode
+        self.copter_mode = CopterMode.STABILIZE  # as ArduCopter boots (behaviour: idle)
         self.mode_log = [(self.t_s, self.copter_mode)]
         self._guided_takeoff = False
 
@@ -190,11 +189,6 @@ class ArduCopterCommander(Commander):
     def wire_mode(self) -> CopterMode:  # type: ignore[override]
         """The mode the heartbeat carries."""
         return self.copter_mode
-
-    @property
-    def health_ok(self) -> bool:
-        """EKF and GPS ready (after the boot delay)."""
-        return self.t_s >= self.config.boot_health_delay_s
 
     def offboard_signal_ok(self) -> bool:
         """A guided target newer than GUID_TIMEOUT."""
@@ -284,7 +278,7 @@ class ArduCopterCommander(Commander):
         self._setpoint = None
         self._hold_point = self._takeoff_point
 
-    def _battery_failsafe_mode(self, remaining_frac: float, voltage_v: float) -> object | None:
+    def _battery_failsafe_mode(self, remaining_frac: float, voltage_v: float) -> CopterMode | None:
         """BATT_FS_LOW_ACT / BATT_FS_CRT_ACT at their mAh or voltage thresholds."""
         remaining_mah = remaining_frac * self.params.get("BATT_CAPACITY")
 
@@ -311,7 +305,7 @@ class ArduCopterCommander(Commander):
     def _check_battery(self) -> None:
         b = self.battery.state()
         target = self._battery_failsafe_mode(b.remaining_frac, b.voltage_v)
-        if isinstance(target, CopterMode) and target is not self.copter_mode:
+        if target is not None and target is not self.copter_mode:
             self.set_copter_mode(target)
             self.battery_failsafes += 1
 
