@@ -130,7 +130,9 @@ def test_follow_walking_person_selected_over_mqtt(mosquitto: Any, tmp_path: Path
                 op2 = Operator(client2, base)
                 listener2 = asyncio.create_task(op2.listen())
                 await wait_until(lambda: "online" in op2.availability, 30.0, "availability")
-                assert app.mqtt.connected
+                # The app marks itself connected once its own publish is acknowledged, which
+                # can come a moment after a subscriber already holds the message.
+                await wait_until(lambda: app.mqtt.connected, 5.0, "app connected")
                 listener2.cancel()
             log = vehicle_setpoints(config)
             window = [r for r in log if t_engaged + 0.5 < r.t_monotonic_s < t_engaged + FOLLOW_S]
