@@ -34,6 +34,10 @@ class TrackerConfig:
     ``precision``: ``"fp32"`` is the exact path; ``"bf16"`` runs the network in bfloat16
     (fast on CPUs with AMX/AVX512-BF16 and on CUDA); ``"fp16"`` in half precision (CUDA);
     ``"auto"`` picks fp16 on CUDA, bf16 on a CPU that supports it, else fp32.
+
+    ``packed_graph``: on a CPU, run the bf16 search branch as prepacked oneDNN convolutions
+    with their ReLUs fused (:mod:`tracker.packed_graph`); False runs the plain module
+    graph. fp32 and CUDA always run the plain graph.
     """
 
     exemplar_size_px: int = 127
@@ -49,6 +53,7 @@ class TrackerConfig:
     lost_score_threshold: float = 0.25
     lost_after_frames: int = 3
     precision: Precision = "fp32"
+    packed_graph: bool = True
 
     def __post_init__(self) -> None:
         if self.exemplar_size_px < 1 or self.instance_size_px <= self.exemplar_size_px:

@@ -5,12 +5,15 @@ is (eval mode, channels-last layout, which is a pure memory-layout change). ``bf
 ``fp16`` fold every BatchNorm into the conv before it and cast the network to the reduced
 dtype, in channels-last layout (the layout oneDNN's bf16 AMX kernels are fastest in).
 GroupNorm and the correlations run in the same dtype; scores and boxes are decoded in
-float64 from the float outputs.
+float64 from the float outputs. On a CPU, bf16 runs the search branch through
+:class:`tracker.packed_graph.PackedSiamAPN` (weights reordered once, ReLUs fused) unless
+``packed`` is False.
 """
 
 from __future__ import annotations
 
 import copy
+from typing import Protocol
 
 import torch
 from torch import nn
@@ -18,8 +21,16 @@ from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from tracker.config import Precision
 from tracker.models import SiamAPN
+from tracker.models.siamapn import HeadOutputs, TemplateFeatures
+from tracker.packed_graph import PackedSiamAPN, packed_convolution_available
 
-__all__ = ["InferenceModel", "cpu_supports_bf16", "fold_batchnorm", "resolve_precision"]
+__all__ = [
+    "InferenceModel",
+    "SiamAPNNetwork",
+    "cpu_supports_bf16",
+    "fold_batchnorm",
+    "resolve_precision",
+]
 
 _DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16, "fp16": torch.float16}
 
@@ -54,10 +65,27 @@ def fold_batchnorm(model: nn.Module) -> nn.Module:
     return model
 
 
-class InferenceModel:
-    """A SiamAPN network ready for inference, plus the input dtype and layout it wants."""
+class SiamAPNNetwork(Protocol):
+    """What the tracker calls: SiamAPN's ``template`` and ``track``."""
 
-    def __init__(self, model: SiamAPN, precision: str, device: torch.device) -> None:
+    def template(self, z: torch.Tensor) -> TemplateFeatures:
+        """Template features of exemplar crops."""
+        ...
+
+    def track(self, x: torch.Tensor, template: TemplateFeatures) -> HeadOutputs:
+        """Head outputs of search crops against cached template features."""
+        ...
+
+
+class InferenceModel:
+    """A SiamAPN network ready for inference, plus the input dtype and layout it wants.
+
+    ``packed`` is True when the search branch runs as a :class:`PackedSiamAPN`.
+    """
+
+    def __init__(
+        self, model: SiamAPN, precision: str, device: torch.device, packed: bool = True
+    ) -> None:
         if precision not in _DTYPES:
             raise ValueError(f"unknown precision {precision!r}")
         if precision == "fp16" and device.type == "cpu":
@@ -69,7 +97,14 @@ class InferenceModel:
         if precision != "fp32":
             fold_batchnorm(net)
         net = net.to(device=device, dtype=self.dtype)
-        self.net: SiamAPN = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+        net = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+        self.packed = bool(
+            packed
+            and precision == "bf16"
+            and device.type == "cpu"
+            and packed_convolution_available()
+        )
+        self.net: SiamAPNNetwork = PackedSiamAPN(net) if self.packed else net
 
     def to_input(self, crop: torch.Tensor) -> torch.Tensor:
         """Move a float32 1x3xHxW crop to the device, dtype and layout of the network."""

@@ -63,7 +63,9 @@ class SiamAPNTracker:
             if model is None:
                 raise ValueError("SiamAPNTracker needs a model or an inference runtime")
             self.precision = resolve_precision(self.config.precision, self.device)
-            self._model = InferenceModel(model, self.precision, self.device)
+            self._model = InferenceModel(
+                model, self.precision, self.device, packed=self.config.packed_graph
+            )
         self._window = hanning_window(self.config.score_size)
         self._state: TrackerState | None = None
         self._template: TemplateFeatures | None = None

@@ -1,7 +1,10 @@
 """Speed measurement of the SiamAPN tracker (used by ``bench/tracker_speed.py``).
 
-Modes are timed round-robin (one update of each mode per round) so that they see the same
-machine load; the figures are medians and ratios from the same run.
+Modes are timed round-robin so that they see the same machine load; the figures are
+medians and ratios from the same run. In each round every mode runs a short burst of
+consecutive updates and the first of them is not timed: it pays for the switch from the
+other modes (their weights evicted from the caches, the thread pool resized), which a
+tracker running frame after frame does not. ``burst=1`` times every single update.
 """
 
 from __future__ import annotations
@@ -148,16 +151,23 @@ class ModeTiming:
     latencies_s: list[float]
 
 
-def time_modes(modes: list[ModeTiming], rounds: int, warmup: int) -> None:
-    """Run every mode's step once per round, ``warmup`` untimed rounds first."""
+def time_modes(modes: list[ModeTiming], rounds: int, warmup: int, burst: int = 1) -> None:
+    """Run every mode's step ``burst`` times per round, ``warmup`` untimed rounds first.
+
+    With ``burst > 1`` the first step of each burst is untimed, so each mode gets
+    ``rounds * (burst - 1)`` latencies; with ``burst == 1`` every step is timed.
+    """
+    if burst < 1:
+        raise ValueError(f"burst must be >= 1, got {burst}")
     for r in range(warmup + rounds):
         for mode in modes:
             torch.set_num_threads(mode.threads)
-            t0 = time.perf_counter()
-            mode.step()
-            dt = time.perf_counter() - t0
-            if r >= warmup:
-                mode.latencies_s.append(dt)
+            for i in range(burst):
+                t0 = time.perf_counter()
+                mode.step()
+                dt = time.perf_counter() - t0
+                if r >= warmup and (burst == 1 or i > 0):
+                    mode.latencies_s.append(dt)
 
 
 def fixed_state_step(tracker: SiamAPNTracker, frame: np.ndarray) -> Callable[[], Any]:

@@ -121,13 +121,18 @@ def _device_line(
                     macs["per_frame_official"],
                 )
             )
-    for precision in ("fp32", fast):
-        tracker = SiamAPNTracker(model, TrackerConfig(precision=precision), device=device)  # type: ignore[arg-type]
+    ours = [("ours_fp32", TrackerConfig(precision="fp32"))]
+    if fast == "bf16" and device.type == "cpu":  # the plain graph beside the packed one
+        ours.append(("ours_bf16_plain", TrackerConfig(precision="bf16", packed_graph=False)))
+    if fast != "fp32":
+        ours.append((f"ours_{fast}", TrackerConfig(precision=fast)))  # type: ignore[arg-type]
+    for name, settings in ours:
+        tracker = SiamAPNTracker(model, settings, device=device)
         tracker.init(frame, box)
         modes.append(
             (
-                ModeTiming(f"ours_{precision}", threads, fixed_state_step(tracker, frame), []),
-                precision,
+                ModeTiming(name, threads, fixed_state_step(tracker, frame), []),
+                settings.precision,
                 macs["per_frame"],
             )
         )
@@ -139,7 +144,7 @@ def _device_line(
             timing = ModeTiming(f"matmul_{dtype}_{mode.threads}t", mode.threads, step, [])
             peak_modes[dtype, mode.threads] = (timing, flops)
     timed = [m for m, _, _ in modes] + [t for t, _ in peak_modes.values()]
-    time_modes(timed, args.rounds, args.warmup)
+    time_modes(timed, args.rounds, args.warmup, burst=args.burst)
     torch.set_num_threads(threads)
     peaks = {
         key: flops / statistics.median(t.latencies_s) / 1e9
@@ -157,6 +162,7 @@ def _device_line(
         "params": sum(p.numel() for p in model.parameters()),
         "search_px": 287,
         "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY", "default"),
+        "burst": args.burst,
     }
     by_name = {s["mode"]: s for s in summaries}
     official_2t = by_name.get(f"official_fp32_{threads}t")

@@ -35,6 +35,8 @@ def siamapn_tracker_config(config: SiamAPNTrackerConfig) -> Any:
     }
     if config.precision != "fp32":
         overrides["precision"] = config.precision
+    if not config.packed_graph:
+        overrides["packed_graph"] = False
     for name, field in (
         ("penalty_k", "penalty_k"),
         ("window_influence", "window_influence"),

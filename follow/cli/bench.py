@@ -18,8 +18,15 @@ DEFAULT_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 def add_tracker_bench_options(parser: argparse.ArgumentParser) -> None:
     """Options of the tracker speed benchmark."""
     parser.add_argument("--threads", type=int, default=2, help="CPU threads (default 2)")
-    parser.add_argument("--rounds", type=int, default=40, help="timed rounds (default 40)")
-    parser.add_argument("--warmup", type=int, default=4, help="untimed rounds (default 4)")
+    parser.add_argument("--rounds", type=int, default=20, help="timed rounds (default 20)")
+    parser.add_argument("--warmup", type=int, default=2, help="untimed rounds (default 2)")
+    parser.add_argument(
+        "--burst",
+        type=int,
+        default=4,
+        help="consecutive updates of a mode per round, the first untimed (default 4; "
+        "1: every update timed, each right after the other modes')",
+    )
     parser.add_argument(
         "--fast",
         default="auto",

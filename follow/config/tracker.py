@@ -45,6 +45,11 @@ class SiamAPNTrackerConfig(Section):
         description="Inference precision: fp32 (exact), bf16 (CPUs with native bf16, or CUDA), "
         "fp16 (CUDA), auto (fp16 on CUDA, bf16 on a CPU with native bf16, else fp32).",
     )
+    packed_graph: bool = Field(
+        default=True,
+        description="bf16 on a CPU: run the search branch as prepacked oneDNN convolutions "
+        "with fused ReLUs (same outputs, faster); false: the plain module graph.",
+    )
     lost_score: float = Field(
         default=0.3, ge=0.0, le=1.0, description="A best score below this is a low frame."
     )
