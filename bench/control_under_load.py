@@ -23,6 +23,10 @@ from typing import Any
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
+from follow.openmp_env import apply_openmp_defaults, openmp_settings  # noqa: E402
+
+apply_openmp_defaults()  # as `follow run` does, before torch loads
+
 from follow.app.runtime import AppOptions, FollowApp  # noqa: E402
 from follow.config import load_config  # noqa: E402
 from tests.follow.app_harness import free_udp_port  # noqa: E402
@@ -48,10 +52,12 @@ async def _fly(seconds: float, tracker: str, extra: list[str]) -> dict[str, Any]
         "setpoint_gap_ms_p99": summary.get("setpoint_gap_ms_p99"),
         "watchdog_trips": app.deadman.trips,
         "tracker_fps": round(stats.fps, 1) if stats else None,
+        "tracker_infer_ms_p50": round(stats.infer_ms_p50, 1) if stats else None,
         "tracker_infer_ms_p95": round(stats.infer_ms_p95, 1) if stats else None,
         "frame_to_setpoint_latency_ms_p50": summary.get("frame_to_setpoint_latency_ms_p50"),
         "frame_to_setpoint_latency_ms_p95": summary.get("frame_to_setpoint_latency_ms_p95"),
         "following_s": (summary.get("state_durations_s") or {}).get("FOLLOWING"),
+        **openmp_settings(),
     }
 
 

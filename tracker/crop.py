@@ -8,7 +8,7 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
-__all__ = ["crop_window", "get_subwindow"]
+__all__ = ["crop_patch_hwc", "crop_window", "get_subwindow"]
 
 
 def crop_window(centre: float, side: int) -> tuple[int, int]:
@@ -17,18 +17,19 @@ def crop_window(centre: float, side: int) -> tuple[int, int]:
     return start, start + side - 1
 
 
-def get_subwindow(
+def crop_patch_hwc(
     image_bgr: np.ndarray,
     centre_xy: Sequence[float],
     model_size: int,
     crop_size: int,
     pad_bgr: np.ndarray | Sequence[float],
 ) -> np.ndarray:
-    """Crop a ``crop_size`` square at ``centre_xy``, resize to ``model_size``; 1x3xHxW float32.
+    """Crop a ``crop_size`` square at ``centre_xy``, resized to ``model_size``; HxWx3 uint8.
 
     Pixels outside the image take the channel mean ``pad_bgr``, stored in the uint8 image
     as the official code does (the fraction is dropped). The crop is resized with bilinear
-    ``cv2.resize`` only when ``crop_size != model_size``. Channels stay BGR, values 0..255.
+    ``cv2.resize`` only when ``crop_size != model_size``. Channels stay BGR. The result
+    may be a view of ``image_bgr``.
     """
     side = int(crop_size)
     if side < 1:
@@ -51,4 +52,16 @@ def get_subwindow(
             ]
     if side != model_size:
         patch = cv2.resize(patch, (model_size, model_size))
+    return np.asarray(patch)
+
+
+def get_subwindow(
+    image_bgr: np.ndarray,
+    centre_xy: Sequence[float],
+    model_size: int,
+    crop_size: int,
+    pad_bgr: np.ndarray | Sequence[float],
+) -> np.ndarray:
+    """:func:`crop_patch_hwc` as the official code returns it: 1x3xHxW float32, 0..255."""
+    patch = crop_patch_hwc(image_bgr, centre_xy, model_size, crop_size, pad_bgr)
     return np.ascontiguousarray(patch.transpose(2, 0, 1)[np.newaxis], dtype=np.float32)

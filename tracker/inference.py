@@ -107,7 +107,6 @@ class InferenceModel:
         self.net: SiamAPNNetwork = PackedSiamAPN(net) if self.packed else net
 
     def to_input(self, crop: torch.Tensor) -> torch.Tensor:
-        """Move a float32 1x3xHxW crop to the device, dtype and layout of the network."""
-        return crop.to(device=self.device, dtype=self.dtype).contiguous(
-            memory_format=torch.channels_last
-        )
+        """A 1x3xHxW crop (uint8 or float, BGR 0..255) in the network's device, dtype and
+        layout; one copy when the crop already has channels-last strides."""
+        return crop.to(device=self.device, dtype=self.dtype, memory_format=torch.channels_last)

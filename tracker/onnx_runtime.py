@@ -144,5 +144,5 @@ class OnnxInferenceModel:
         self.net = OnnxSiamAPN(onnx_dir, threads)
 
     def to_input(self, crop: torch.Tensor) -> torch.Tensor:
-        """The float32 1x3xHxW crop as the graphs take it."""
+        """The 1x3xHxW crop (uint8 or float) as the graphs take it: float32, contiguous."""
         return crop.float().contiguous()

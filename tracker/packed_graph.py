@@ -16,7 +16,10 @@ test_packed_graph.py`` checks them in float32):
   GroupNorms as one of twice the groups, and the five cls channels (cls1, cls2, cls3) and
   the four loc channels as one two-group conv.
 
-The template branch is the plain network's (it runs once per target). The network must
+The GroupNorms run in float32 on a contiguous copy of the map (bf16 in, bf16 out): on a
+CPU that is faster than PyTorch's bf16 channels-last GroupNorm, with float32 statistics,
+so bf16 results differ from the plain graph's by rounding only. The template branch is
+the plain network's (it runs once per target). The network must
 already be in eval mode with BatchNorm folded into its convs
 (:func:`tracker.inference.fold_batchnorm`).
 """
@@ -133,11 +136,15 @@ class _GroupNorm:
             raise ValueError("GroupNorms side by side need equal groups and eps")
         self.groups = first.num_groups * len(norms)
         self.eps = first.eps
-        self.weight = torch.cat([n.weight.detach() for n in norms])
-        self.bias = torch.cat([n.bias.detach() for n in norms])
+        self.weight = torch.cat([n.weight.detach() for n in norms]).float()
+        self.bias = torch.cat([n.bias.detach() for n in norms]).float()
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        return F.group_norm(x, self.groups, self.weight, self.bias, self.eps)
+        # In float32 on a contiguous map: faster here than PyTorch's CPU GroupNorm in bf16
+        # channels-last, both conversions included, and the statistics are float32.
+        x32 = x.to(torch.float32, memory_format=torch.contiguous_format)
+        out = F.group_norm(x32, self.groups, self.weight, self.bias, self.eps)
+        return out.to(x.dtype, memory_format=torch.channels_last)
 
 
 class PackedSiamAPN:
@@ -234,7 +241,12 @@ def _cat_bias(*convs: nn.Conv2d) -> torch.Tensor:
 
 
 def _xcorr(search: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
-    """Depth-wise correlation of one search map with one kernel (batch 1)."""
+    """Depth-wise correlation of one search map with one kernel (batch 1).
+
+    A plain grouped conv: prepacking a per-target kernel saved 0.04 ms a frame.
+    """
+    if kernel.shape[0] != 1:
+        raise ValueError(f"PackedSiamAPN tracks one target; kernel batch {kernel.shape[0]}")
     channels = search.shape[1]
     k = kernel.reshape(channels, 1, kernel.shape[2], kernel.shape[3])
     return F.conv2d(search, k, groups=channels)

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from tracker.config import TrackerConfig
-from tracker.crop import get_subwindow
+from tracker.crop import crop_patch_hwc
 from tracker.errors import TrackerError
 from tracker.inference import InferenceModel, resolve_precision
 from tracker.models import HeadOutputs, SiamAPN, TemplateFeatures
@@ -84,14 +84,16 @@ class SiamAPNTracker:
 
     def _crop(self, frame: np.ndarray, side: float, model_size: int) -> torch.Tensor:
         assert self._state is not None
-        crop = get_subwindow(
+        patch = crop_patch_hwc(
             frame,
             self._state.centre_xy,
             model_size,
             max(1, round(side)),
             np.asarray(self._state.channel_mean_bgr),
         )
-        return self._model.to_input(torch.from_numpy(crop))
+        # 1x3xHxW uint8 with channels-last strides: the network's input is one conversion
+        nchw = torch.from_numpy(np.ascontiguousarray(patch)).permute(2, 0, 1).unsqueeze(0)
+        return self._model.to_input(nchw)
 
     def _context_side(self) -> float:
         assert self._state is not None

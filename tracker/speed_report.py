@@ -162,6 +162,7 @@ def _device_line(
         "params": sum(p.numel() for p in model.parameters()),
         "search_px": 287,
         "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY", "default"),
+        "gomp_spincount": os.environ.get("GOMP_SPINCOUNT", "default"),
         "burst": args.burst,
     }
     by_name = {s["mode"]: s for s in summaries}

@@ -11,10 +11,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
-import os
 import pkgutil
 import sys
 from collections.abc import Sequence
+
+from follow.openmp_env import apply_openmp_defaults
 
 __all__ = ["build_parser", "main", "subcommand_modules"]
 
@@ -41,9 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``follow`` console script; returns the exit status."""
-    # The companion computer shares its cores between inference, capture and the control
-    # loop: OpenMP threads that spin while waiting would starve the others.
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    apply_openmp_defaults()  # before torch loads (follow/openmp_env.py says why)
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(

@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 from typing import Any
+
+from follow.openmp_env import apply_openmp_defaults
 
 DEFAULT_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 
@@ -65,11 +66,10 @@ def register(subparsers: Any) -> None:
 def run_tracker_bench(args: argparse.Namespace) -> int:
     """Run the tracker benchmark and print one JSON line per device.
 
-    Unless ``OMP_WAIT_POLICY`` is set, it is set to ``PASSIVE`` before torch loads: on a
-    machine shared with other jobs, OpenMP threads that spin while waiting make 2-thread
-    inference many times slower. The policy used is reported in the JSON line.
+    The OpenMP wait settings are the app's (:mod:`follow.openmp_env`) unless the
+    environment sets them; the JSON line reports them.
     """
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    apply_openmp_defaults()
     from tracker.speed_report import run
 
     for line in run(args):
