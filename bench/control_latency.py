@@ -27,6 +27,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from follow.openmp_env import apply_openmp_defaults
+
+apply_openmp_defaults()  # as `follow run` does, before torch loads
+
 from follow.app.runtime import AppOptions, FollowApp
 from follow.config import load_config
 from follow.types import FollowState
