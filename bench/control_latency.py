@@ -31,10 +31,10 @@ from follow.openmp_env import apply_openmp_defaults
 
 apply_openmp_defaults()  # as `follow run` does, before torch loads
 
-from follow.app.runtime import AppOptions, FollowApp
-from follow.config import load_config
-from follow.types import FollowState
-from sim.autopilot import read_setpoint_log
+from follow.app.runtime import AppOptions, FollowApp  # noqa: E402
+from follow.config import load_config  # noqa: E402
+from follow.types import FollowState  # noqa: E402
+from sim.autopilot import read_setpoint_log  # noqa: E402
 
 
 def _free_udp_port() -> int:
