@@ -9,7 +9,7 @@ import pytest
 
 from follow.cli.bench import add_tracker_bench_options
 from tracker import build_siamapn
-from tracker.speed import count_macs
+from tracker.speed import ModeTiming, count_macs, time_modes
 from tracker.speed_report import run
 
 
@@ -23,7 +23,7 @@ def test_mac_count_matches_the_spec() -> None:
 def test_one_round_reports_every_mode() -> None:
     parser = argparse.ArgumentParser()
     add_tracker_bench_options(parser)
-    args = parser.parse_args(["--rounds", "1", "--warmup", "0", "--no-cuda"])
+    args = parser.parse_args(["--rounds", "1", "--warmup", "0", "--burst", "2", "--no-cuda"])
     (line,) = run(args)
     json.dumps(line)
     assert [m["mode"] for m in line["modes"]][:3] == [
@@ -46,4 +46,19 @@ def test_one_round_reports_every_mode() -> None:
     ):
         assert key in line
     assert line["params"] == 15_149_005
+    assert line["burst"] == 2
     assert line["fps"] > 0 and line["peak_gflop_s"] > 0
+
+
+def test_a_burst_times_all_but_its_first_step() -> None:
+    calls: list[str] = []
+    a = ModeTiming("a", 1, lambda: calls.append("a"), [])
+    b = ModeTiming("b", 1, lambda: calls.append("b"), [])
+    time_modes([a, b], rounds=2, warmup=1, burst=3)
+    assert calls == ["a"] * 3 + ["b"] * 3 + ["a"] * 3 + ["b"] * 3 + ["a"] * 3 + ["b"] * 3
+    assert len(a.latencies_s) == len(b.latencies_s) == 2 * 2
+    single = ModeTiming("s", 1, lambda: None, [])
+    time_modes([single], rounds=3, warmup=0, burst=1)
+    assert len(single.latencies_s) == 3
+    with pytest.raises(ValueError, match="burst"):
+        time_modes([single], rounds=1, warmup=0, burst=0)
