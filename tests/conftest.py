@@ -6,6 +6,12 @@ from pathlib import Path
 
 import pytest
 
+from follow.openmp_env import apply_openmp_defaults
+
+# The app's OpenMP waiting, before any test module loads torch: two test processes share
+# the cores, and libgomp's default spinning would let one starve the other's timing.
+apply_openmp_defaults()
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = REPO_ROOT.parent / "shared" / "data"
 

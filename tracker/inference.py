@@ -102,6 +102,7 @@ class InferenceModel:
             packed
             and precision == "bf16"
             and device.type == "cpu"
+            and cpu_supports_bf16()  # oneDNN's native bf16; elsewhere the plain graph
             and packed_convolution_available()
         )
         self.net: SiamAPNNetwork = PackedSiamAPN(net) if self.packed else net

@@ -75,13 +75,15 @@ class PackedConv:
     @classmethod
     def from_conv(cls, conv: nn.Conv2d, *, relu: bool = False) -> PackedConv:
         """Pack an ``nn.Conv2d`` with square kernel, stride and padding and no dilation."""
-        if conv.dilation != (1, 1) or not isinstance(conv.padding, tuple):
+        padding, stride = conv.padding, conv.stride
+        square = isinstance(padding, tuple) and padding[0] == padding[1] and stride[0] == stride[1]
+        if conv.dilation != (1, 1) or not square:
             raise ValueError(f"unsupported conv for packing: {conv}")
         return cls(
             conv.weight,
             conv.bias,
-            padding=int(conv.padding[0]),
-            stride=int(conv.stride[0]),
+            padding=int(padding[0]),
+            stride=int(stride[0]),
             groups=conv.groups,
             relu=relu,
         )
