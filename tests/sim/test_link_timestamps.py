@@ -10,24 +10,41 @@ from pymavlink.dialects.v20 import common as mavlink
 from sim.autopilot.link import MavlinkUdpLink
 
 
-def test_arrival_time_is_when_the_datagram_arrived_not_when_it_was_read() -> None:
-    link = MavlinkUdpLink("api", "127.0.0.1", 9)
+def _wall_minus_monotonic_s() -> float:
+    return time.time() - time.monotonic()
+
+
+def _late_read(link: MavlinkUdpLink) -> tuple[float, float, list]:
+    """Send one heartbeat, read it 0.3 s later: (sent, read, messages)."""
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
-        sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         encoder = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
         msg = mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)
         t_sent = time.monotonic()
         sender.sendto(msg.pack(encoder), ("127.0.0.1", link.local_port))
         time.sleep(0.3)  # the reader is late
         deadline = time.monotonic() + 2.0
-        received = []
+        received: list = []
         while not received and time.monotonic() < deadline:
             received = link.receive()
-        t_read = time.monotonic()
+        return t_sent, time.monotonic(), received
+    finally:
+        sender.close()
+
+
+def test_arrival_time_is_when_the_datagram_arrived_not_when_it_was_read() -> None:
+    """The kernel stamps on the wall clock, converted at read time: exact while the wall
+    clock is not adjusted in between, so an attempt during an adjustment is repeated."""
+    link = MavlinkUdpLink("api", "127.0.0.1", 9)
+    try:
+        for _attempt in range(3):
+            offset_before = _wall_minus_monotonic_s()
+            t_sent, t_read, received = _late_read(link)
+            if abs(_wall_minus_monotonic_s() - offset_before) < 0.005:
+                break
         assert [m.get_type() for m in received] == ["HEARTBEAT"]
         arrival = received[0].arrival_monotonic_s
         assert t_sent - 0.01 <= arrival < t_sent + 0.1
         assert t_read - arrival > 0.2
-        sender.close()
     finally:
         link.close()
