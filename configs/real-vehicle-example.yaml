@@ -21,7 +21,8 @@ tracker:
   type: siamapn
   # weights: PATH             # unset: the shipped weights/siamapn-sim.pt
   device: cpu
-  precision: auto
+  precision: auto             # bf16 on a CPU with native bf16 (AMX, AVX512-BF16)
+  # packed_graph: true        # bf16 on a CPU: prepacked oneDNN convs (docs/tracker.md)
   lost_score: 0.8
   lost_after_frames: 3
 

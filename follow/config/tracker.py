@@ -48,7 +48,8 @@ class SiamAPNTrackerConfig(Section):
     packed_graph: bool = Field(
         default=True,
         description="bf16 on a CPU: run the search branch as prepacked oneDNN convolutions "
-        "with fused ReLUs (same outputs, faster); false: the plain module graph.",
+        "with fused ReLUs (the same network, faster; float32 GroupNorms); false: the plain "
+        "module graph.",
     )
     lost_score: float = Field(
         default=0.3, ge=0.0, le=1.0, description="A best score below this is a low frame."

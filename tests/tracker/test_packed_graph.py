@@ -75,3 +75,13 @@ def test_packed_bf16_tracker_steps_as_the_plain_bf16_tracker() -> None:
     ious = stepwise_iou(plain, packed, frames, box)
     assert len(ious) == len(frames) - 1
     assert min(ious) >= 0.95, ious
+
+
+def test_the_app_config_reaches_the_tracker() -> None:
+    from follow.app.backends import siamapn_tracker_config
+    from follow.config import SiamAPNTrackerConfig
+
+    on = siamapn_tracker_config(SiamAPNTrackerConfig(precision="bf16"))
+    off = siamapn_tracker_config(SiamAPNTrackerConfig(precision="bf16", packed_graph=False))
+    assert on.packed_graph and on.precision == "bf16"
+    assert not off.packed_graph and off.precision == "bf16"
