@@ -9,6 +9,7 @@ import pytest
 
 from follow.cli.bench import add_tracker_bench_options
 from tracker import build_siamapn
+from tracker.inference import cpu_supports_bf16
 from tracker.speed import ModeTiming, count_macs, time_modes
 from tracker.speed_report import run
 
@@ -47,6 +48,9 @@ def test_one_round_reports_every_mode() -> None:
         assert key in line
     assert line["params"] == 15_149_005
     assert line["burst"] == 2
+    if cpu_supports_bf16():  # the plain bf16 graph timed beside the packed one, last
+        names = [m["mode"] for m in line["modes"]]
+        assert names[-2:] == ["ours_bf16_plain", "ours_bf16"]
     assert line["fps"] > 0 and line["peak_gflop_s"] > 0
 
 
