@@ -18,7 +18,9 @@ test_packed_graph.py`` checks them in float32):
 
 The GroupNorms run in float32 on a contiguous copy of the map (bf16 in, bf16 out): on a
 CPU that is faster than PyTorch's bf16 channels-last GroupNorm, with float32 statistics,
-so bf16 results differ from the plain graph's by rounding only. The template branch is
+so bf16 results differ from the plain graph's by rounding only. The depth-wise
+correlations stay the model's own (prepacking a per-target kernel saved 0.04 ms a
+frame). The template branch is
 the plain network's (it runs once per target). The network must
 already be in eval mode with BatchNorm folded into its convs
 (:func:`tracker.inference.fold_batchnorm`).
@@ -32,6 +34,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from tracker.models.correlation import xcorr_depthwise
 from tracker.models.heads import ClsAndLoc
 from tracker.models.siamapn import HeadOutputs, SiamAPN, TemplateFeatures
 
@@ -218,9 +221,9 @@ class PackedSiamAPN:
         f = self._pool2(self._layer2(f))
         x4 = self._layer4(self._layer3(f))
         x5 = self._layer5(x4)
-        apn_corr = _xcorr(self._apn_conv1(x4), template.apn_kernel)
+        apn_corr = xcorr_depthwise(self._apn_conv1(x4), template.apn_kernel)
         shape = self._apn_shape2(self._apn_shape1(apn_corr))
-        corr = _xcorr(self._head_conv1(x5), template.head_kernel)
+        corr = xcorr_depthwise(self._head_conv1(x5), template.head_kernel)
         r = self._resize2(F.relu(self._resize_gn(self._resize1(corr))))
         o = self._offset2(F.relu(self._offset_gn(self._offset1(apn_corr))))
         feat = self._add(torch.cat((r, o), dim=1))
@@ -240,15 +243,3 @@ def _cat_bias(*convs: nn.Conv2d) -> torch.Tensor:
             raise ValueError(f"expected a conv with bias: {conv}")
         biases.append(conv.bias)
     return torch.cat(biases)
-
-
-def _xcorr(search: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
-    """Depth-wise correlation of one search map with one kernel (batch 1).
-
-    A plain grouped conv: prepacking a per-target kernel saved 0.04 ms a frame.
-    """
-    if kernel.shape[0] != 1:
-        raise ValueError(f"PackedSiamAPN tracks one target; kernel batch {kernel.shape[0]}")
-    channels = search.shape[1]
-    k = kernel.reshape(channels, 1, kernel.shape[2], kernel.shape[3])
-    return F.conv2d(search, k, groups=channels)
