@@ -20,9 +20,8 @@ The GroupNorms run in float32 on a contiguous copy of the map (bf16 in, bf16 out
 CPU that is faster than PyTorch's bf16 channels-last GroupNorm, with float32 statistics,
 so bf16 results differ from the plain graph's by rounding only. The depth-wise
 correlations stay the model's own (prepacking a per-target kernel saved 0.04 ms a
-frame). The template branch is
-the plain network's (it runs once per target). The network must
-already be in eval mode with BatchNorm folded into its convs
+frame). The template branch is the plain network's (it runs once per target). The
+network must already be in eval mode with BatchNorm folded into its convs
 (:func:`tracker.inference.fold_batchnorm`).
 """
 
