@@ -40,13 +40,14 @@ SCENARIO_OVERRIDES: dict[str, tuple[str, ...]] = {
     "runner_occlusion": ("controller.forward.max_speed_m_s=6",),
     "crossing_lookalikes": (),
     "fast_lowres": (
-        "safety.max_horizontal_speed_m_s=12", "controller.forward.max_speed_m_s=11",
-        "controller.right_max_speed_m_s=8", *_FAST,
+        "safety.max_horizontal_speed_m_s=16", "controller.forward.max_speed_m_s=15",
+        "controller.right_max_speed_m_s=10", "sim.vehicle_params={MPC_XY_VEL_MAX: 16}",
+        *_FAST,
     ),
     "car_road": (
-        "safety.max_horizontal_speed_m_s=18", "controller.forward.max_speed_m_s=18",
-        "controller.right_max_speed_m_s=10", "safety.geofence_radius_m=600",
-        "sim.vehicle_params={MPC_XY_VEL_MAX: 18}", *_FAST,
+        "safety.max_horizontal_speed_m_s=20", "controller.forward.max_speed_m_s=20",
+        "controller.right_max_speed_m_s=12", "safety.geofence_radius_m=600",
+        "sim.vehicle_params={MPC_XY_VEL_MAX: 20}", *_FAST,
     ),
 }  # fmt: skip
 
@@ -54,7 +55,7 @@ KEYS = (
     "distance_error_rms_m", "steady_state_distance_error_rms_m", "distance_error_max_m",
     "settle_time_s", "max_speed_m_s", "max_distance_to_target_m", "engage_fall_back_m",
     "target_in_central_30pct_share", "track_losses", "state_durations_s",
-    "setpoint_rate_hz", "setpoint_largest_gap_ms",
+    "setpoint_rate_hz", "setpoint_largest_gap_ms", "vehicle_speed_ratio",
 )  # fmt: skip
 
 

@@ -9,7 +9,9 @@
   moving target from straight behind it (positive: on the target's right).
 
 Each axis: PID with deadband, anti-windup and a filtered derivative on the measurement
-(``follow.pid``), then an output limit and a slew (acceleration) limit. The loop may run
+(``follow.pid``), then an output limit and a slew (acceleration) limit. The horizontal
+command is divided by the vehicle's measured speed ratio (``set_vehicle_speed_ratio``,
+``follow.speed_ratio``; bounded by ``max_speed_compensation``) before those limits. The loop may run
 faster than the tracker: an estimate seen again (same ``t_s``) updates P and I but not
 the derivative. No estimate, or a
 bad one, gives the zero command at once and resets the loops; the next engage ramps up
@@ -56,6 +58,7 @@ class FollowController:
         self._apply(c)
         self.last_command = VelocityCommand.zero()
         self._last_estimate_t_s = math.nan
+        self.vehicle_speed_ratio = 1.0
 
     # -- runtime parameters -------------------------------------------------------------
 
@@ -113,6 +116,20 @@ class FollowController:
         self.last_command = VelocityCommand.zero()
         self._last_estimate_t_s = math.nan
 
+    def set_vehicle_speed_ratio(self, ratio: float) -> None:
+        """The vehicle's measured achieved-over-commanded horizontal speed
+        (``follow.speed_ratio``); a bad value counts as 1.0. Kept across resets."""
+        self.vehicle_speed_ratio = ratio if math.isfinite(ratio) and ratio > 0.0 else 1.0
+
+    @property
+    def speed_compensation(self) -> float:
+        """The factor applied to the horizontal command: 1 / ratio, bounded."""
+        c = self.config
+        if not c.speed_compensation:
+            return 1.0
+        bound = c.max_speed_compensation
+        return clamp(1.0 / self.vehicle_speed_ratio, 1.0 / bound, bound)
+
     @property
     def terms(self) -> dict[str, PidTerms]:
         """The PID terms of the last step per axis (for logs and tuning)."""
@@ -137,8 +154,10 @@ class FollowController:
         down = self._vertical_step(estimate, dt_s, new)
         right = 0.0
         ff_forward, ff_right = _feedforward(estimate, c.feedforward_gain)
-        forward += ff_forward
-        right += ff_right + self._lateral(estimate, bearing)
+        # What the loop wants the vehicle to fly, scaled for how much of a command it flies.
+        scale = self.speed_compensation
+        forward = (forward + ff_forward) * scale
+        right = (right + ff_right + self._lateral(estimate, bearing)) * scale
         command = VelocityCommand(
             forward_m_s=self._slew["forward"].step(
                 clamp(forward, -c.forward.max_speed_m_s, c.forward.max_speed_m_s), dt_s

@@ -57,6 +57,7 @@ from follow.frame_time import monotonic_of
 from follow.mqtt.commands import CancelCommand, SelectCommand, SelectionKind
 from follow.safety import SafetySupervisor
 from follow.sources import FrameSource, make_source, pose_from_telemetry
+from follow.speed_ratio import SpeedRatioEstimator
 from follow.types import FlightMode, FollowState, Frame, TargetEstimate, Telemetry, VelocityCommand
 
 __all__ = ["AppOptions", "FollowApp"]
@@ -93,6 +94,7 @@ class FollowApp:
         self.clock = clock
         self.supervisor = SafetySupervisor(config.effective_safety())
         self.controller = FollowController(config.controller, config.safety)
+        self.speed_ratio = SpeedRatioEstimator()
         self.metrics = RunMetrics(
             follow_distance_m=config.controller.follow_distance_m,
             settle_s=config.controller.settle_s,
@@ -447,6 +449,7 @@ class FollowApp:
         sup, live = self.supervisor, self.live
         actions: list[act.Action] = []
         tel = self.link.telemetry()
+        self._learn_speed_ratio(tel, live.telemetry)
         live.telemetry = tel
         actions += sup.on_telemetry(tel, now)
         frame = self.pump.latest if self.pump else None
@@ -498,6 +501,32 @@ class FollowApp:
         estimated = live.estimate.range_m if live.estimate else None
         self.sampler.sample(now - self._start_s, self.state, tel, frame, estimated)
         self._drain_transitions()
+
+    def _learn_speed_ratio(self, tel: Telemetry, previous: Telemetry) -> None:
+        """Feed the speed-ratio estimate with the command in force (sent last tick) and
+        the velocity that a new position sample reports; hand the controller the ratio."""
+        flying_ours = (
+            self.state == FollowState.FOLLOWING
+            and self.live.sending
+            and self.link is not None
+            and self.link.offboard_active
+        )
+        if not flying_ours:
+            self.speed_ratio.interrupt()
+            return
+        if tel.t_position_s <= previous.t_position_s:
+            return  # no new velocity sample since the last tick
+        cmd = self.live.command
+        yaw = math.radians(tel.yaw_deg)
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        self.speed_ratio.update(
+            tel.t_position_s,
+            cmd.forward_m_s * cy - cmd.right_m_s * sy,
+            cmd.forward_m_s * sy + cmd.right_m_s * cy,
+            tel.vel_north_m_s,
+            tel.vel_east_m_s,
+        )
+        self.controller.set_vehicle_speed_ratio(self.speed_ratio.ratio)
 
     async def _execute(self, actions: list[act.Action]) -> None:
         """Carry out the supervisor's actions, in order, through the flight link."""
@@ -870,6 +899,8 @@ class FollowApp:
             "frames_pumped": self.pump.frames if self.pump else 0,
             "frames_skipped_by_tracker": stats.frames_skipped if stats else 0,
             "watchdog_trips": self.deadman.trips,
+            "vehicle_speed_ratio": round(self.speed_ratio.ratio, 3),
+            "speed_ratio_evidence_s": round(self.speed_ratio.evidence_s, 1),
             "faults": list(self.faults),
             "fault_count": self.fault_count,
             "transitions": [

@@ -106,6 +106,19 @@ class ControllerConfig(Section):
     feedforward_gain: float = Field(
         default=1.0, ge=0.0, le=1.5, description="Share of the target's velocity fed forward (-)."
     )
+    speed_compensation: bool = Field(
+        default=True,
+        description="Divide the horizontal command by the vehicle's measured speed ratio "
+        "(achieved over commanded speed in steady flight, follow.speed_ratio), so that the "
+        "vehicle flies the speed the loop asks for; the output limits still bound it.",
+    )
+    max_speed_compensation: float = Field(
+        default=1.4,
+        ge=1.0,
+        le=2.0,
+        description="The compensation scales the horizontal command by at most this factor "
+        "(and by at least its inverse) (-).",
+    )
     yaw: YawAxisConfig = Field(
         default_factory=lambda: YawAxisConfig(kp_per_s=1.5, kd=0.05),
         description="Yaw rate from the bearing error.",

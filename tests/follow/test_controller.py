@@ -342,3 +342,75 @@ def test_no_steady_range_bias_after_closing_in_on_an_under_tracking_vehicle() ->
     mean_error = sum(steady) / len(steady) - 12.0
     assert abs(mean_error) < 0.1, mean_error
     assert min(ranges) > 12.0 - 0.6, min(ranges)  # no deep overshoot toward the target
+
+
+def test_speed_compensation_scales_the_horizontal_command_within_bounds() -> None:
+    config = ControllerConfig(
+        forward=LinearAxisConfig(max_accel_m_s2=20.0, deadband_m=0.0, max_speed_m_s=6.0),
+        right_max_accel_m_s2=20.0,
+    )
+    target = {"range_m": 12.0, "yaw_deg": 0.0, "vn": 2.0, "ve": 1.0}
+
+    def settled(controller: FollowController) -> VelocityCommand:
+        cmd = VelocityCommand()
+        for _ in range(40):
+            cmd = controller.step(_estimate(**target), 0.05)
+        return cmd
+
+    plain = settled(FollowController(config))
+    assert (plain.forward_m_s, plain.right_m_s) == pytest.approx((2.0, 1.0), abs=1e-6)
+    slow = FollowController(config)
+    slow.set_vehicle_speed_ratio(0.8)
+    assert slow.speed_compensation == pytest.approx(1.25)
+    cmd = settled(slow)
+    assert (cmd.forward_m_s, cmd.right_m_s) == pytest.approx((2.5, 1.25), abs=1e-6)
+    assert cmd.down_m_s == pytest.approx(plain.down_m_s)  # only the horizontal axes
+    assert cmd.yaw_rate_deg_s == pytest.approx(plain.yaw_rate_deg_s)
+    slow.set_vehicle_speed_ratio(0.2)  # bounded by max_speed_compensation (1.4)
+    assert slow.speed_compensation == pytest.approx(1.4)
+    target["vn"] = 5.0  # 5 x 1.4 = 7 m/s: the output limit still binds
+    assert settled(slow).forward_m_s == pytest.approx(6.0)
+    slow.set_vehicle_speed_ratio(math.nan)
+    assert slow.speed_compensation == 1.0
+    off = FollowController(config.model_copy(update={"speed_compensation": False}))
+    off.set_vehicle_speed_ratio(0.5)
+    assert off.speed_compensation == 1.0
+
+
+def test_fast_target_is_held_once_the_vehicles_speed_ratio_is_learned() -> None:
+    # An 8 m/s target ahead of a vehicle that flies 0.78 of each command: without the
+    # compensation the loop sits metres behind (the P term must make up 22 % of the
+    # speed); with the ratio learned in flight it holds the follow distance.
+    from follow.speed_ratio import SpeedRatioEstimator
+
+    def mean_steady_error(compensate: bool) -> float:
+        config = ControllerConfig(
+            speed_compensation=compensate,
+            forward=LinearAxisConfig(
+                kp_per_s=0.6, ki_per_s2=0.15, kd=0.1, integral_band=1.0, max_speed_m_s=14.0,
+                max_accel_m_s2=4.0,
+            ),
+        )  # fmt: skip
+        controller, ratio = FollowController(config), SpeedRatioEstimator()
+        dt, drone_n, drone_v, target_n = 1.0 / 30.0, 0.0, 0.0, 15.0
+        errors = []
+        for k in range(int(60 / dt)):
+            target_n += 8.0 * dt
+            estimate = TargetEstimate(
+                t_s=k * dt, box_xywh_px=(300.0, 200.0, 20.0, 50.0), score=0.9,
+                bearing_deg=0.0, elevation_deg=35.0, range_m=target_n - drone_n,
+                range_source="ground", error_x_norm=0.0, error_y_norm=0.0,
+                target_vel_north_m_s=8.0, target_vel_east_m_s=0.0, bearing_body_deg=0.0,
+                vehicle_yaw_deg=0.0,
+            )  # fmt: skip
+            command = controller.step(estimate, dt)
+            drone_v += (0.78 * command.forward_m_s - drone_v) * dt / 0.35
+            drone_n += drone_v * dt
+            ratio.update(k * dt, command.forward_m_s, 0.0, drone_v, 0.0)
+            controller.set_vehicle_speed_ratio(ratio.ratio)
+            if k * dt > 40.0:
+                errors.append(target_n - drone_n - 12.0)
+        return sum(errors) / len(errors)
+
+    assert mean_steady_error(compensate=False) > 2.0
+    assert abs(mean_steady_error(compensate=True)) < 0.5
