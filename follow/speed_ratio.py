@@ -22,6 +22,8 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+from follow.types import Telemetry, VelocityCommand
+
 __all__ = ["SpeedRatioEstimator"]
 
 
@@ -81,6 +83,35 @@ class SpeedRatioEstimator:
         self._commands.clear()
         self._last_t_s = math.nan
         self._since_s = math.nan
+
+    def observe(
+        self,
+        telemetry: Telemetry,
+        previous: Telemetry,
+        command: VelocityCommand,
+        flying_ours: bool,
+    ) -> None:
+        """One control tick: ``command`` is the body-frame command in force (sent the tick
+        before), ``telemetry`` and ``previous`` this tick's and the last tick's snapshots.
+
+        ``flying_ours`` False (not FOLLOWING, not streaming) interrupts; a snapshot with no
+        new position sample adds nothing. The app and the replay both call this, so that a
+        replay reproduces the app's commands.
+        """
+        if not flying_ours:
+            self.interrupt()
+            return
+        if telemetry.t_position_s <= previous.t_position_s:
+            return
+        yaw = math.radians(telemetry.yaw_deg)
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        self.update(
+            telemetry.t_position_s,
+            command.forward_m_s * cy - command.right_m_s * sy,
+            command.forward_m_s * sy + command.right_m_s * cy,
+            telemetry.vel_north_m_s,
+            telemetry.vel_east_m_s,
+        )
 
     def update(
         self,

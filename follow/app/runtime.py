@@ -449,7 +449,10 @@ class FollowApp:
         sup, live = self.supervisor, self.live
         actions: list[act.Action] = []
         tel = self.link.telemetry()
-        self._learn_speed_ratio(tel, live.telemetry)
+        flying_ours = self.state == FollowState.FOLLOWING and live.sending
+        flying_ours = flying_ours and self.link.offboard_active
+        self.speed_ratio.observe(tel, live.telemetry, live.command, flying_ours)
+        self.controller.set_vehicle_speed_ratio(self.speed_ratio.ratio)
         live.telemetry = tel
         actions += sup.on_telemetry(tel, now)
         frame = self.pump.latest if self.pump else None
@@ -501,32 +504,6 @@ class FollowApp:
         estimated = live.estimate.range_m if live.estimate else None
         self.sampler.sample(now - self._start_s, self.state, tel, frame, estimated)
         self._drain_transitions()
-
-    def _learn_speed_ratio(self, tel: Telemetry, previous: Telemetry) -> None:
-        """Feed the speed-ratio estimate with the command in force (sent last tick) and
-        the velocity that a new position sample reports; hand the controller the ratio."""
-        flying_ours = (
-            self.state == FollowState.FOLLOWING
-            and self.live.sending
-            and self.link is not None
-            and self.link.offboard_active
-        )
-        if not flying_ours:
-            self.speed_ratio.interrupt()
-            return
-        if tel.t_position_s <= previous.t_position_s:
-            return  # no new velocity sample since the last tick
-        cmd = self.live.command
-        yaw = math.radians(tel.yaw_deg)
-        cy, sy = math.cos(yaw), math.sin(yaw)
-        self.speed_ratio.update(
-            tel.t_position_s,
-            cmd.forward_m_s * cy - cmd.right_m_s * sy,
-            cmd.forward_m_s * sy + cmd.right_m_s * cy,
-            tel.vel_north_m_s,
-            tel.vel_east_m_s,
-        )
-        self.controller.set_vehicle_speed_ratio(self.speed_ratio.ratio)
 
     async def _execute(self, actions: list[act.Action]) -> None:
         """Carry out the supervisor's actions, in order, through the flight link."""

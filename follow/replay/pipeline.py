@@ -21,6 +21,7 @@ from follow.controller import FollowController
 from follow.estimator import TargetEstimator
 from follow.geometry import CameraModel
 from follow.safety import SafetySupervisor
+from follow.speed_ratio import SpeedRatioEstimator
 from follow.types import FollowState, TargetEstimate, Telemetry, VelocityCommand
 
 __all__ = ["ReplayPipeline", "TickOutput"]
@@ -48,6 +49,7 @@ class ReplayPipeline:
         self.config = config
         self.supervisor = SafetySupervisor(config.effective_safety())
         self.controller = FollowController(config.controller, config.safety)
+        self.speed_ratio = SpeedRatioEstimator()
         self.estimator = TargetEstimator(camera, config.effective_estimator())
         self.estimate: TargetEstimate | None = None
         self.track: TrackUpdate | None = None
@@ -57,6 +59,7 @@ class ReplayPipeline:
         self.raw_command = VelocityCommand.zero()
         self.command = VelocityCommand.zero()
         self.set_params: list[tuple[float, str, Any]] = []
+        self.telemetry = Telemetry()
 
     @property
     def state(self) -> FollowState:
@@ -76,6 +79,11 @@ class ReplayPipeline:
     ) -> TickOutput:
         """One control tick at ``now_s`` (``FollowApp._tick`` without the I/O)."""
         sup = self.supervisor
+        flying_ours = self.state == FollowState.FOLLOWING and self.sending
+        flying_ours = flying_ours and self.offboard_active
+        self.speed_ratio.observe(telemetry, self.telemetry, self.command, flying_ours)
+        self.controller.set_vehicle_speed_ratio(self.speed_ratio.ratio)
+        self.telemetry = telemetry
         actions: list[act.Action] = list(sup.on_telemetry(telemetry, now_s))
         if frame_t_capture_s is not None and frame_t_capture_s > self.last_frame_s:
             self.last_frame_s = frame_t_capture_s

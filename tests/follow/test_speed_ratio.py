@@ -107,3 +107,22 @@ def test_learns_through_a_noisy_command() -> None:
     _fly(estimator, lambda t: (1.8 + rng.gauss(0.0, 0.3), 0.2), 20.0, 0.78)
     assert estimator.evidence_s > 5.0
     assert estimator.ratio == pytest.approx(0.78, abs=0.03)
+
+
+def test_observe_learns_from_new_position_samples_while_flying_ours() -> None:
+    from follow.types import Telemetry, VelocityCommand
+
+    estimator = SpeedRatioEstimator()
+    command = VelocityCommand(forward_m_s=3.0, right_m_s=0.0, down_m_s=0.0, yaw_rate_deg_s=0.0)
+    previous = Telemetry()
+    for k in range(1, 200):  # heading east: the body command is an east velocity
+        tel = Telemetry(yaw_deg=90.0, vel_east_m_s=2.4, t_position_s=k * DT_S)
+        estimator.observe(tel, previous, command, flying_ours=True)
+        estimator.observe(tel, tel, command, flying_ours=True)  # no new sample: ignored
+        previous = tel
+    assert estimator.ratio == pytest.approx(0.8, abs=0.01)
+    evidence = estimator.evidence_s
+    estimator.observe(
+        Telemetry(yaw_deg=90.0, t_position_s=300 * DT_S), previous, command, flying_ours=False
+    )
+    assert estimator.evidence_s == evidence  # interrupted, nothing learned from HOLD
