@@ -6,8 +6,11 @@ Each scenario is its own flight of the default sim (configs/sim.yaml): the sim v
 its own process, the real MAVSDK core, the sim camera; the demo operator selects the
 target and engages. ``--tracker oracle`` steers on the sim's true box (the controller
 alone), ``siamapn`` on the shipped checkpoint. Each scenario sets limits that can follow
-its target (SCENARIO_OVERRIDES: a 12 m/s car needs more than the 6 m/s default). One JSON
-line per scenario with the summary's figures, then a table.
+its target (SCENARIO_OVERRIDES: a 12 m/s car needs more than the 6 m/s default, and a
+vehicle that flies 0.78 of its command needs a command limit of 1.28x the speed it must
+reach) and, for the fast ones, a stance that keeps it in view (farther, higher: the
+camera's pitch unchanged). One JSON line per scenario with the summary's figures, then a
+table.
 """
 
 from __future__ import annotations
@@ -39,12 +42,14 @@ SCENARIO_OVERRIDES: dict[str, tuple[str, ...]] = {
     "walking_person": (),
     "runner_occlusion": ("controller.forward.max_speed_m_s=6",),
     "crossing_lookalikes": (),
-    "fast_lowres": (
+    "fast_lowres": (  # farther and higher: the cyclist's U-turns stay in view
+        "controller.follow_distance_m=20", "controller.follow_height_m=16.8",
         "safety.max_horizontal_speed_m_s=16", "controller.forward.max_speed_m_s=15",
         "controller.right_max_speed_m_s=10", "sim.vehicle_params={MPC_XY_VEL_MAX: 16}",
         *_FAST,
     ),
-    "car_road": (
+    "car_road": (  # farther and higher: the car stays in view around the corners
+        "controller.follow_distance_m=25", "controller.follow_height_m=17.5",
         "safety.max_horizontal_speed_m_s=20", "controller.forward.max_speed_m_s=20",
         "controller.right_max_speed_m_s=12", "safety.geofence_radius_m=600",
         "sim.vehicle_params={MPC_XY_VEL_MAX: 20}", *_FAST,
