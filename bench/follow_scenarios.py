@@ -58,7 +58,8 @@ SCENARIO_OVERRIDES: dict[str, tuple[str, ...]] = {
 
 KEYS = (
     "distance_error_rms_m", "steady_state_distance_error_rms_m", "distance_error_max_m",
-    "settle_time_s", "max_speed_m_s", "max_distance_to_target_m", "engage_fall_back_m",
+    "settle_time_s", "max_speed_m_s", "max_distance_to_target_m", "max_distance_following_m",
+    "engage_fall_back_m",
     "target_in_central_30pct_share", "track_losses", "state_durations_s",
     "setpoint_rate_hz", "setpoint_largest_gap_ms", "vehicle_speed_ratio",
 )  # fmt: skip
@@ -118,9 +119,10 @@ def main() -> None:
         rows.append(out)
     print(
         "| scenario | RMS (m) | steady RMS (m) | steady max (m) | settle (s) | fall-back (m) "
-        "| max speed (m/s) | max range (m) | centred | losses | LOST (s) | HOLD (s) |"
+        "| max speed (m/s) | max range (m) | max range FOLLOWING (m) | centred | losses "
+        "| LOST (s) | HOLD (s) |"
     )
-    print("|" + " --- |" * 12)
+    print("|" + " --- |" * 13)
     for r in rows:
         durations = r.get("state_durations_s") or {}
         print(
@@ -129,6 +131,7 @@ def main() -> None:
             f"| {_cell(r['distance_error_max_m'])} | {_cell(r['settle_time_s'], '.1f')} "
             f"| {_cell(r['engage_fall_back_m'])} | {_cell(r['max_speed_m_s'], '.1f')} "
             f"| {_cell(r['max_distance_to_target_m'], '.1f')} "
+            f"| {_cell(r.get('max_distance_following_m'), '.1f')} "
             f"| {_cell(r['target_in_central_30pct_share'])} | {r['track_losses']} "
             f"| {_cell(durations.get('LOST'), '.1f')} | {_cell(durations.get('HOLD'), '.1f')} |"
         )

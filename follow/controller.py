@@ -11,12 +11,12 @@
 Each axis: PID with deadband, anti-windup and a filtered derivative on the measurement
 (``follow.pid``), then an output limit and a slew (acceleration) limit. The horizontal
 command is divided by the vehicle's measured speed ratio (``set_vehicle_speed_ratio``,
-``follow.speed_ratio``; bounded by ``max_speed_compensation``) before those limits. The loop may run
-faster than the tracker: an estimate seen again (same ``t_s``) updates P and I but not
-the derivative. No estimate, or a
-bad one, gives the zero command at once and resets the loops; the next engage ramps up
-from zero. Pure and synchronous: ``step(estimate, dt_s)``. The safety filter
-(``follow.safety``) still bounds whatever comes out.
+``follow.speed_ratio``; bounded by ``max_speed_compensation``) before those limits. The
+loop may run faster than the tracker: an estimate seen again (same ``t_s``) updates P
+and I but not the derivative. No estimate, or a bad one, gives the zero command at once
+and resets the loops; the next engage ramps up from zero. Pure and synchronous:
+``step(estimate, dt_s)``. The safety filter (``follow.safety``) still bounds whatever
+comes out.
 """
 
 from __future__ import annotations

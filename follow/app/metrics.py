@@ -97,6 +97,7 @@ class RunMetrics:
     first_inside_after_outside_s: float | None = None
     max_speed_m_s: float | None = None
     max_distance_to_target_m: float | None = None
+    max_distance_following_m: float | None = None  # the same, FOLLOWING only (not LOST)
     engage_window_s: float = 5.0
     distance_at_engage_m: float | None = None
     max_distance_after_engage_m: float | None = None  # within engage_window_s
@@ -179,6 +180,12 @@ class RunMetrics:
             self.max_distance_to_target_m = max(
                 self.max_distance_to_target_m or 0.0, sample.distance_m
             )
+            if sample.state == FollowState.FOLLOWING:
+                # Apart from LOST, where the app commands a stop: a fast vehicle coasts on
+                # while it brakes and the target moves on.
+                self.max_distance_following_m = max(
+                    self.max_distance_following_m or 0.0, sample.distance_m
+                )
         if engaged and sample.distance_m is not None:
             assert self.engaged_s is not None
             if self.distance_at_engage_m is None:
@@ -249,6 +256,7 @@ class RunMetrics:
             "settle_time_s": self.settle_time_s,
             "max_speed_m_s": self.max_speed_m_s,
             "max_distance_to_target_m": self.max_distance_to_target_m,
+            "max_distance_following_m": self.max_distance_following_m,
             "engage_fall_back_m": (
                 self.max_distance_after_engage_m - self.distance_at_engage_m
                 if self.max_distance_after_engage_m is not None

@@ -109,8 +109,8 @@ def _run(args: argparse.Namespace) -> int:
     keys = (
         "state_durations_s", "track_losses", "distance_error_rms_m",
         "steady_state_distance_error_rms_m", "distance_error_max_m", "settle_time_s",
-        "max_speed_m_s", "max_distance_to_target_m", "engage_fall_back_m",
-        "target_in_central_30pct_share",
+        "max_speed_m_s", "max_distance_to_target_m", "max_distance_following_m",
+        "engage_fall_back_m", "target_in_central_30pct_share", "vehicle_speed_ratio",
         "setpoint_rate_hz", "setpoint_largest_gap_ms",
         "frame_to_setpoint_latency_ms_p50", "frame_to_setpoint_latency_ms_p95", "peak_rss_mb",
     )  # fmt: skip

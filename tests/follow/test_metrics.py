@@ -72,7 +72,9 @@ def test_steady_state_settle_time_and_fly_away_figures() -> None:
         sample = TrajectorySample(t, FollowState.FOLLOWING, (0.0, 0.0), 8.0, (1.0, 1.0),
                                   12.0 + error, 0.0, speed_m_s=3.0 + error)  # fmt: skip
         m.add_sample(sample)
-    out = m.summary(32.0)
+    m.on_state(32.05, FollowState.LOST)  # the target gone: a stop, the vehicle coasts on
+    m.add_sample(TrajectorySample(32.1, FollowState.LOST, (0.0, 0.0), 8.0, None, 30.0, 0.0))
+    out = m.summary(32.2)
     assert out["settle_time_s"] == pytest.approx(20.5 - 2.0)
     assert out["distance_error_max_m"] == pytest.approx(1.5)
     steady = [1.5 if 20.0 <= 2.0 + i / 10 < 20.5 else 4.0 * math.exp(-(i / 10) / 2.0)
@@ -80,7 +82,8 @@ def test_steady_state_settle_time_and_fly_away_figures() -> None:
     expected = math.sqrt(sum(e * e for e in steady) / len(steady))
     assert out["steady_state_distance_error_rms_m"] == pytest.approx(expected)
     assert out["max_speed_m_s"] == pytest.approx(7.0)
-    assert out["max_distance_to_target_m"] == pytest.approx(16.0)
+    assert out["max_distance_to_target_m"] == pytest.approx(30.0)
+    assert out["max_distance_following_m"] == pytest.approx(16.0)
     assert out["engage_fall_back_m"] == pytest.approx(0.0)  # closing from the first sample
     never = RunMetrics(follow_distance_m=12.0)
     never.on_state(0.0, FollowState.FOLLOWING)
