@@ -83,6 +83,7 @@ def _result_name(exc: BaseException) -> str:
 
 _ARDUPILOT_MESSAGES = ("HEARTBEAT", "SYS_STATUS", "EKF_STATUS_REPORT", "GPS_RAW_INT")
 _ARDUPILOT_HEALTH_HZ = 2.0
+_ARDUPILOT_HOME_HZ = 0.5  # HOME_POSITION, as PX4 streams it
 _RE_REQUEST_S = 5.0  # the least time between two rounds of stream requests to ArduPilot
 
 
@@ -485,6 +486,9 @@ class MavsdkFlightLink:
             ("battery", t.set_rate_battery, 1.0),
             ("health", t.set_rate_health, _ARDUPILOT_HEALTH_HZ),  # SYS_STATUS and EKF
             ("gps_info", t.set_rate_gps_info, _ARDUPILOT_HEALTH_HZ),  # GPS_RAW_INT
+            # ArduPilot sends HOME_POSITION once, when home is set: a link that connects
+            # later (the companion restarted in flight) would never see it.
+            ("home", t.set_rate_home, _ARDUPILOT_HOME_HZ),
         ):
             try:
                 await request(rate_hz)

@@ -315,3 +315,29 @@ def test_ardupilot_streams_asked_for_again_after_the_autopilot_restarts() -> Non
     assert first, "no local position from the first autopilot"
     assert again, "local position did not come back after the autopilot restarted"
     assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1
+
+
+def test_ardupilot_home_seen_by_a_link_that_connects_after_home_was_set() -> None:
+    # ArduCopter sends HOME_POSITION once, when home is set; a companion that starts (or
+    # restarts) later must still learn it, or the health gate never opens. MAVSDK's own
+    # request for it at discovery was answered and still lost now and then (`follow run`
+    # 3 s after the vehicle: 4 of 6 starts stuck on "no home position"), so the link asks
+    # for the message at an interval.
+    port = _free_udp_port()
+    config = AutopilotConfig(boot_health_delay_s=0.5, autopilot="ardupilot")
+    link = MavsdkFlightLink(_config(port, health_timeout_s=15.0))
+
+    async def scenario() -> bool:
+        await link.connect()
+        home = link.telemetry().home_valid
+        await link.close()
+        return home
+
+    with SimVehicle(api_port=port, config=config) as vehicle:
+        deadline = time.monotonic() + 10.0
+        while not vehicle.commander.health_ok and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(3.5)  # home set and sent with the next heartbeat, to nobody
+        assert asyncio.run(scenario())
+        assert vehicle.scheduler.rate("HOME_POSITION") > 0.0  # asked for as a stream
+    assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1
