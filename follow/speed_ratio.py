@@ -11,9 +11,9 @@ of ``lag_s``; the command is passed through that lag before it is compared. Only
 that can say something are used: the lagged command is at least ``min_speed_m_s`` and
 has held within ``steady_tolerance`` of its value for ``steady_s`` (a wrong lag then
 matters little). The ratio is the least-squares fit of achieved onto lagged commanded
-velocity (NED, both axes), with older samples forgotten over ``forget_tau_s``; it is 1.0
-(no correction) until ``min_evidence_s`` of such samples have been seen, and bounded to
-``[min_ratio, max_ratio]`` always.
+velocity (NED, both axes), with older samples forgotten over ``forget_tau_s``; it is
+``initial_ratio`` (1.0: no correction) until ``min_evidence_s`` of such samples have been
+seen, and bounded to ``[min_ratio, max_ratio]`` always.
 """
 
 from __future__ import annotations
@@ -47,9 +47,13 @@ class SpeedRatioEstimator:
         min_evidence_s: float = 2.0,
         min_ratio: float = 0.5,
         max_ratio: float = 1.5,
+        initial_ratio: float = 1.0,
     ) -> None:
         if not 0.0 < min_ratio <= 1.0 <= max_ratio:
             raise ValueError(f"ratio bounds must hold 1.0, got [{min_ratio}, {max_ratio}]")
+        if not min_ratio <= initial_ratio <= max_ratio:
+            raise ValueError(f"initial_ratio {initial_ratio} outside [{min_ratio}, {max_ratio}]")
+        self.initial_ratio = initial_ratio
         self.lag_s = lag_s
         self.steady_s = steady_s
         self.steady_tolerance = steady_tolerance
@@ -67,9 +71,9 @@ class SpeedRatioEstimator:
 
     @property
     def ratio(self) -> float:
-        """The measured ratio, or 1.0 while the evidence is too thin."""
+        """The measured ratio, or ``initial_ratio`` while the evidence is too thin."""
         if self._evidence_s < self.min_evidence_s or self._den <= 0.0:
-            return 1.0
+            return self.initial_ratio
         return min(self.max_ratio, max(self.min_ratio, self._num / self._den))
 
     @property

@@ -94,7 +94,7 @@ class FollowApp:
         self.clock = clock
         self.supervisor = SafetySupervisor(config.effective_safety())
         self.controller = FollowController(config.controller, config.safety)
-        self.speed_ratio = SpeedRatioEstimator()
+        self.speed_ratio = SpeedRatioEstimator(initial_ratio=config.controller.speed_ratio_initial)
         self.metrics = RunMetrics(
             follow_distance_m=config.controller.follow_distance_m,
             settle_s=config.controller.settle_s,

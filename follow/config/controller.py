@@ -112,6 +112,14 @@ class ControllerConfig(Section):
         "(achieved over commanded speed in steady flight, follow.speed_ratio), so that the "
         "vehicle flies the speed the loop asks for; the output limits still bound it.",
     )
+    speed_ratio_initial: float = Field(
+        default=1.0,
+        ge=0.5,
+        le=1.5,
+        description="The vehicle's speed ratio assumed until 2 s of steady flight have "
+        "measured it (-): 1.0 assumes nothing; 0.78 is what the sim vehicle and a PX4 SITL "
+        "fly of a command.",
+    )
     max_speed_compensation: float = Field(
         default=1.4,
         ge=1.0,

@@ -49,7 +49,7 @@ class ReplayPipeline:
         self.config = config
         self.supervisor = SafetySupervisor(config.effective_safety())
         self.controller = FollowController(config.controller, config.safety)
-        self.speed_ratio = SpeedRatioEstimator()
+        self.speed_ratio = SpeedRatioEstimator(initial_ratio=config.controller.speed_ratio_initial)
         self.estimator = TargetEstimator(camera, config.effective_estimator())
         self.estimate: TargetEstimate | None = None
         self.track: TrackUpdate | None = None

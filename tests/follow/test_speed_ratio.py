@@ -126,3 +126,12 @@ def test_observe_learns_from_new_position_samples_while_flying_ours() -> None:
         Telemetry(yaw_deg=90.0, t_position_s=300 * DT_S), previous, command, flying_ours=False
     )
     assert estimator.evidence_s == evidence  # interrupted, nothing learned from HOLD
+
+
+def test_initial_ratio_holds_until_measured() -> None:
+    estimator = SpeedRatioEstimator(initial_ratio=0.78)
+    assert estimator.ratio == 0.78
+    _fly(estimator, _turning(3.0), 15.0, 0.9)
+    assert estimator.ratio == pytest.approx(0.9, abs=0.03)
+    with pytest.raises(ValueError, match="initial_ratio"):
+        SpeedRatioEstimator(initial_ratio=2.0)
