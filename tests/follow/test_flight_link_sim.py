@@ -14,6 +14,7 @@ from follow.config import FlightConfig
 from follow.flight_link import FlightLinkHealthError, MavsdkFlightLink
 from follow.types import FlightMode, VelocityCommand
 from sim.autopilot import AutopilotConfig, SimVehicle
+from sim.dynamics import DynamicsConfig
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(180)]
 
@@ -341,3 +342,37 @@ def test_ardupilot_home_seen_by_a_link_that_connects_after_home_was_set() -> Non
         assert asyncio.run(scenario())
         assert vehicle.scheduler.rate("HOME_POSITION") > 0.0  # asked for as a stream
     assert link.mavsdk_instances_created == link.mavsdk_instances_destroyed == 1
+
+
+def test_speed_ratio_measured_through_mavsdk_telemetry() -> None:
+    # The sim vehicle flies 0.78 of a horizontal offboard setpoint (as a PX4 SITL did): the
+    # app's estimate, fed from the link's telemetry as the control tick feeds it, finds it.
+    from follow.speed_ratio import SpeedRatioEstimator
+
+    port = _free_udp_port()
+    vehicle = SimVehicle(api_port=port, config=AutopilotConfig(boot_health_delay_s=0.5))
+    link = MavsdkFlightLink(_config(port))
+    estimator = SpeedRatioEstimator()
+    expected = DynamicsConfig().speed_tracking_ratio  # the sim vehicle's default airframe
+
+    async def scenario() -> None:
+        async with link:
+            await link.arm()
+            await link.takeoff(3.0)
+            assert await link.wait_telemetry(lambda t: t.in_air and t.height_m > 2.5, 60.0)
+            command = VelocityCommand(forward_m_s=3.0, right_m_s=1.0, yaw_rate_deg_s=5.0)
+            await link.start_offboard(VelocityCommand.zero())
+            previous = link.telemetry()
+            await link.send(command)
+            for _ in range(int(8.0 * 30)):  # 8 s of 30 Hz ticks
+                await asyncio.sleep(1.0 / 30.0)
+                tel = link.telemetry()
+                estimator.observe(tel, previous, command, flying_ours=True)
+                previous = tel
+                await link.send(command)
+            await link.stop_offboard()
+
+    with vehicle:
+        asyncio.run(scenario())
+    assert estimator.evidence_s > 3.0
+    assert estimator.ratio == pytest.approx(expected, abs=0.05)
