@@ -59,6 +59,8 @@ class FollowController:
         self.last_command = VelocityCommand.zero()
         self._last_estimate_t_s = math.nan
         self.vehicle_speed_ratio = 1.0
+        self._range_setpoint_m = math.nan  # the planned approach's setpoint (nan: none yet)
+        self._closing_m_s = 0.0  # its speed toward follow_distance_m
 
     # -- runtime parameters -------------------------------------------------------------
 
@@ -115,6 +117,8 @@ class FollowController:
             limiter.reset(0.0)
         self.last_command = VelocityCommand.zero()
         self._last_estimate_t_s = math.nan
+        self._range_setpoint_m = math.nan
+        self._closing_m_s = 0.0
 
     def set_vehicle_speed_ratio(self, ratio: float) -> None:
         """The vehicle's measured achieved-over-commanded horizontal speed
@@ -129,6 +133,12 @@ class FollowController:
             return 1.0
         bound = c.max_speed_compensation
         return clamp(1.0 / self.vehicle_speed_ratio, 1.0 / bound, bound)
+
+    @property
+    def range_setpoint(self) -> tuple[float, float]:
+        """The planned approach's range setpoint (m, NaN before the first step or without
+        a plan) and its closing speed (m/s, positive while closing in)."""
+        return self._range_setpoint_m, self._closing_m_s
 
     @property
     def terms(self) -> dict[str, PidTerms]:
@@ -150,7 +160,12 @@ class FollowController:
         if not math.isfinite(bearing):
             bearing = estimate.bearing_deg
         yaw_rate = self._yaw.step(bearing, 0.0, dt_s, new)
-        forward = self._forward.step(estimate.range_m, c.follow_distance_m, dt_s, new)
+        setpoint_m, closing_m_s = self._range_setpoint(estimate.range_m, dt_s)
+        # No integral while the planned setpoint still moves: lagging a moving plan is not
+        # an offset to remove, and an integral grown on it pushes past the distance.
+        moving = closing_m_s != 0.0
+        forward = self._forward.step(estimate.range_m, setpoint_m, dt_s, new, not moving)
+        forward += closing_m_s
         down = self._vertical_step(estimate, dt_s, new)
         right = 0.0
         ff_forward, ff_right = _feedforward(estimate, c.feedforward_gain)
@@ -174,6 +189,34 @@ class FollowController:
         )
         self.last_command = command
         return command
+
+    def _range_setpoint(self, range_m: float, dt_s: float) -> tuple[float, float]:
+        """The range setpoint and its closing speed (forward m/s) this step.
+
+        Without ``approach_speed_m_s``: ``follow_distance_m``, 0. With it, the planned
+        approach: from the range at the first step after a reset, the setpoint moves
+        toward the follow distance at a speed that grows and shrinks by at most
+        ``approach_accel_m_s2`` (a trapezoid: it slows so as to arrive without overshoot)
+        and never exceeds ``approach_speed_m_s``; its speed is fed forward, so the loop
+        only corrects the vehicle's deviation from the plan.
+        """
+        c = self.config
+        goal = c.follow_distance_m
+        if c.approach_speed_m_s is None:
+            return goal, 0.0
+        if not math.isfinite(self._range_setpoint_m):
+            self._range_setpoint_m, self._closing_m_s = range_m, 0.0
+        gap = self._range_setpoint_m - goal
+        a = c.approach_accel_m_s2
+        speed = abs(self._closing_m_s)
+        # The speed from which braking at ``a`` stops at the goal, one step ahead.
+        wanted = min(c.approach_speed_m_s, math.sqrt(2.0 * a * max(abs(gap) - speed * dt_s, 0.0)))
+        speed = clamp(wanted, speed - a * dt_s, speed + a * dt_s)
+        step = min(speed * dt_s, abs(gap))
+        self._range_setpoint_m -= math.copysign(step, gap)
+        self._closing_m_s = math.copysign(speed, gap) if step < abs(gap) else 0.0
+        # Closing (range setpoint falling) is forward flight.
+        return self._range_setpoint_m, self._closing_m_s
 
     def _vertical_step(self, estimate: TargetEstimate, dt_s: float, new: bool) -> float:
         """Down speed toward the follow height, or toward centring the target vertically."""

@@ -80,14 +80,20 @@ class Pid:
         return self._integral
 
     def step(
-        self, measurement: float, setpoint: float, dt_s: float, new_sample: bool = True
+        self,
+        measurement: float,
+        setpoint: float,
+        dt_s: float,
+        new_sample: bool = True,
+        integrate: bool = True,
     ) -> float:
         """One update; returns the output bounded to ``±output_limit``.
 
         ``new_sample=False`` says the measurement is the same sample as last time (the
         loop runs faster than the sensor): P and I act as usual, the derivative holds its
-        value instead of seeing a zero rate followed by a jump. A non-finite measurement
-        or setpoint, or ``dt_s <= 0``, resets and returns 0.
+        value instead of seeing a zero rate followed by a jump. ``integrate=False`` holds
+        the integral (the setpoint is still moving). A non-finite measurement or
+        setpoint, or ``dt_s <= 0``, resets and returns 0.
         """
         if not (math.isfinite(measurement) and math.isfinite(setpoint) and dt_s > 0.0):
             self.reset()
@@ -114,7 +120,7 @@ class Pid:
         pushing_out = (unsaturated >= self.output_limit and error > 0.0) or (
             unsaturated <= -self.output_limit and error < 0.0
         )
-        if in_band and not pushing_out:
+        if integrate and in_band and not pushing_out:
             # The raw error, not the deadbanded one: the integral removes the steady offset
             # that the deadband alone would leave (up to the band's width).
             self._integral = clamp(

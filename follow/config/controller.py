@@ -106,6 +106,20 @@ class ControllerConfig(Section):
     feedforward_gain: float = Field(
         default=1.0, ge=0.0, le=1.5, description="Share of the target's velocity fed forward (-)."
     )
+    approach_speed_m_s: float | None = Field(
+        default=None,
+        gt=0.0,
+        le=20.0,
+        description="Planned approach: the range setpoint moves from the range at engage to "
+        "follow_distance_m at most this fast (m/s), slowing within approach_accel_m_s2, and "
+        "the loop tracks it; null: the setpoint is follow_distance_m from the start.",
+    )
+    approach_accel_m_s2: float = Field(
+        default=0.5,
+        gt=0.0,
+        le=20.0,
+        description="How fast the planned approach's closing speed may change (m/s^2).",
+    )
     speed_compensation: bool = Field(
         default=True,
         description="Divide the horizontal command by the vehicle's measured speed ratio "

@@ -414,3 +414,58 @@ def test_fast_target_is_held_once_the_vehicles_speed_ratio_is_learned() -> None:
 
     assert mean_steady_error(compensate=False) > 2.0
     assert abs(mean_steady_error(compensate=True)) < 0.5
+
+
+def test_planned_approach_closes_without_overshoot_within_its_limits() -> None:
+    # From 18 m to the 12 m follow distance on a static target, a vehicle that flies its
+    # command through a 0.35 s lag: the setpoint moves at most 1.5 m/s, its speed changes
+    # by at most 0.5 m/s^2, and the range arrives without passing through the distance.
+    config = ControllerConfig(approach_speed_m_s=1.5, approach_accel_m_s2=0.5)
+    controller = FollowController(config)
+    dt, drone_n, drone_v = 1.0 / 30.0, 0.0, 0.0
+    ranges, setpoints, closings = [], [], []
+    for k in range(int(30 / dt)):
+        estimate = TargetEstimate(
+            t_s=k * dt, box_xywh_px=(300.0, 200.0, 20.0, 50.0), score=0.9, bearing_deg=0.0,
+            elevation_deg=35.0, range_m=18.0 - drone_n, range_source="ground",
+            error_x_norm=0.0, error_y_norm=0.0, bearing_body_deg=0.0, vehicle_yaw_deg=0.0,
+        )  # fmt: skip
+        command = controller.step(estimate, dt)
+        setpoint_m, closing_m_s = controller.range_setpoint
+        setpoints.append(setpoint_m)
+        closings.append(closing_m_s)
+        drone_v += (command.forward_m_s - drone_v) * dt / 0.35
+        drone_n += drone_v * dt
+        ranges.append(18.0 - drone_n)
+    assert max(closings) <= 1.5 + 1e-9
+    steps = [abs(b - a) for a, b in itertools.pairwise(closings)]
+    assert max(steps) <= 0.5 * dt + 1e-9
+    assert setpoints[-1] == pytest.approx(12.0)
+    assert min(ranges) > 12.0 - 0.2, min(ranges)  # no overshoot past the distance
+    assert ranges[-1] == pytest.approx(12.0, abs=0.25)
+    # Without a plan the same loop dives past the distance.
+    plain = FollowController(ControllerConfig())
+    drone_n = drone_v = 0.0
+    lowest = 18.0
+    for k in range(int(30 / dt)):
+        estimate = TargetEstimate(
+            t_s=k * dt, box_xywh_px=(300.0, 200.0, 20.0, 50.0), score=0.9, bearing_deg=0.0,
+            elevation_deg=35.0, range_m=18.0 - drone_n, range_source="ground",
+            error_x_norm=0.0, error_y_norm=0.0, bearing_body_deg=0.0, vehicle_yaw_deg=0.0,
+        )  # fmt: skip
+        command = plain.step(estimate, dt)
+        drone_v += (command.forward_m_s - drone_v) * dt / 0.35
+        drone_n += drone_v * dt
+        lowest = min(lowest, 18.0 - drone_n)
+    assert lowest < min(ranges) - 0.2, (lowest, min(ranges))
+
+
+def test_pid_holds_its_integral_when_told_not_to_integrate() -> None:
+    pid = Pid(kp=0.0, ki=1.0, kd=0.0, output_limit=10.0, integral_limit=5.0)
+    for _ in range(10):
+        pid.step(1.0, 0.0, 0.1)
+    held = pid.integral
+    assert held == pytest.approx(1.0)
+    for _ in range(10):
+        assert pid.step(1.0, 0.0, 0.1, integrate=False) == pytest.approx(held)
+    assert pid.integral == held
