@@ -40,6 +40,8 @@ estimator:
 controller:
   follow_distance_m: 14.0        # camera pitched 25 deg: height ~ distance * tan(25)
   follow_height_m: 7.5
+  speed_compensation: true       # divide by the speed ratio measured in flight (at most
+  max_speed_compensation: 1.3    # this factor); max_speed_m_s below still bounds it
   forward:
     kp_per_s: 0.4
     ki_per_s2: 0.02
