@@ -59,6 +59,7 @@ class FollowController:
         self.last_command = VelocityCommand.zero()
         self._last_estimate_t_s = math.nan
         self.vehicle_speed_ratio = 1.0
+        self._forward_unscaled_m_s = 0.0  # the last forward command before the compensation
         self._range_setpoint_m = math.nan  # the planned approach's setpoint (nan: none yet)
         self._closing_m_s = 0.0  # its speed toward follow_distance_m
 
@@ -119,11 +120,25 @@ class FollowController:
         self._last_estimate_t_s = math.nan
         self._range_setpoint_m = math.nan
         self._closing_m_s = 0.0
+        self._forward_unscaled_m_s = 0.0
 
     def set_vehicle_speed_ratio(self, ratio: float) -> None:
         """The vehicle's measured achieved-over-commanded horizontal speed
-        (``follow.speed_ratio``); a bad value counts as 1.0. Kept across resets."""
+        (``follow.speed_ratio``); a bad value counts as 1.0. Kept across resets.
+
+        When the compensation grows, the forward integral gives up what it had built to
+        make up for the speed the vehicle did not fly (counted twice, it pushes the vehicle
+        past the follow distance): it moves toward zero by what keeps the forward command
+        unchanged, but never past zero (an integral held outside its band must not cancel
+        the compensation).
+        """
+        before = self.speed_compensation
         self.vehicle_speed_ratio = ratio if math.isfinite(ratio) and ratio > 0.0 else 1.0
+        after = self.speed_compensation
+        integral = self._forward.integral
+        delta = self._forward_unscaled_m_s * (before / after - 1.0)
+        if after != before and delta * integral < 0.0:
+            self._forward.shift_integral(math.copysign(min(abs(delta), abs(integral)), delta))
 
     @property
     def speed_compensation(self) -> float:
@@ -171,6 +186,7 @@ class FollowController:
         ff_forward, ff_right = _feedforward(estimate, c.feedforward_gain)
         # What the loop wants the vehicle to fly, scaled for how much of a command it flies.
         scale = self.speed_compensation
+        self._forward_unscaled_m_s = forward + ff_forward
         forward = (forward + ff_forward) * scale
         right = (right + ff_right + self._lateral(estimate, bearing)) * scale
         command = VelocityCommand(

@@ -79,6 +79,14 @@ class Pid:
         """The integral term's present contribution to the output."""
         return self._integral
 
+    def shift_integral(self, delta: float) -> None:
+        """Move the integral by ``delta`` (output units), within its limit: a bumpless
+        transfer when what follows the PID changes its gain."""
+        if math.isfinite(delta):
+            self._integral = clamp(
+                self._integral + delta, -self.integral_limit, self.integral_limit
+            )
+
     def step(
         self,
         measurement: float,

@@ -469,3 +469,35 @@ def test_pid_holds_its_integral_when_told_not_to_integrate() -> None:
     for _ in range(10):
         assert pid.step(1.0, 0.0, 0.1, integrate=False) == pytest.approx(held)
     assert pid.integral == held
+    pid.shift_integral(10.0)  # a bumpless transfer stays within the integral's limit
+    assert pid.integral == pytest.approx(5.0)
+    pid.shift_integral(math.nan)
+    assert pid.integral == pytest.approx(5.0)
+
+
+def test_integral_gives_up_its_share_when_the_speed_ratio_arrives() -> None:
+    # A walker followed by a vehicle flying 0.78 of its commands, before the ratio is known:
+    # the forward integral makes up the missing speed. When the ratio arrives, counting
+    # that share twice dived 0.8 m past the follow distance (to 11.2 m); now the integral
+    # gives it up and the range stays within 0.4 m.
+    controller = FollowController(ControllerConfig())
+    dt, drone_n, drone_v, target_n = 1.0 / 30.0, 0.0, 0.0, 12.5
+    integral_before, lowest_after = 0.0, math.inf
+    for k in range(int(60 / dt)):
+        if k == int(30 / dt):
+            integral_before = controller.terms["forward"].i
+            controller.set_vehicle_speed_ratio(0.78)
+        target_n += 1.4 * dt
+        estimate = TargetEstimate(
+            t_s=k * dt, box_xywh_px=(300.0, 200.0, 20.0, 50.0), score=0.9, bearing_deg=0.0,
+            elevation_deg=35.0, range_m=target_n - drone_n, range_source="ground",
+            error_x_norm=0.0, error_y_norm=0.0, target_vel_north_m_s=1.4,
+            target_vel_east_m_s=0.0, bearing_body_deg=0.0, vehicle_yaw_deg=0.0,
+        )  # fmt: skip
+        command = controller.step(estimate, dt)
+        drone_v += (0.78 * command.forward_m_s - drone_v) * dt / 0.35
+        drone_n += drone_v * dt
+        if k >= int(30 / dt):
+            lowest_after = min(lowest_after, target_n - drone_n)
+    assert integral_before > 0.3  # it was carrying the missing speed
+    assert lowest_after > 12.0 - 0.4, lowest_after
