@@ -126,11 +126,11 @@ class FollowController:
         """The vehicle's measured achieved-over-commanded horizontal speed
         (``follow.speed_ratio``); a bad value counts as 1.0. Kept across resets.
 
-        When the compensation grows, the forward integral gives up what it had built to
-        make up for the speed the vehicle did not fly (counted twice, it pushes the vehicle
-        past the follow distance): it moves toward zero by what keeps the forward command
-        unchanged, but never past zero (an integral held outside its band must not cancel
-        the compensation).
+        When the compensation changes, the forward integral moves toward zero by what
+        keeps the forward command unchanged, never past zero. Growing, the compensation
+        takes over the speed the integral had built for the vehicle's under-tracking;
+        counted twice, it pushed the vehicle past the follow distance. An integral held
+        outside its band must not cancel the compensation, hence the stop at zero.
         """
         before = self.speed_compensation
         self.vehicle_speed_ratio = ratio if math.isfinite(ratio) and ratio > 0.0 else 1.0
