@@ -49,6 +49,16 @@ def _estimate(
     )
 
 
+def _straight_ahead(t_s: float, range_m: float, target_vn_m_s: float = 0.0) -> TargetEstimate:
+    """A target dead ahead of a north-facing vehicle, moving north at ``target_vn_m_s``."""
+    return TargetEstimate(
+        t_s=t_s, box_xywh_px=(300.0, 200.0, 20.0, 50.0), score=0.9, bearing_deg=0.0,
+        elevation_deg=35.0, range_m=range_m, range_source="ground", error_x_norm=0.0,
+        error_y_norm=0.0, target_vel_north_m_s=target_vn_m_s, target_vel_east_m_s=0.0,
+        bearing_body_deg=0.0, vehicle_yaw_deg=0.0,
+    )  # fmt: skip
+
+
 class KinematicWorld:
     """A point drone that flies its command exactly, and a target on a straight line."""
 
@@ -313,19 +323,12 @@ def _range_after_closing(config: ControllerConfig, tracking: float = 0.78) -> li
     """A target walking away at 1.4 m/s, the drone 15 m behind at rest, a vehicle that
     achieves ``tracking`` of the commanded speed (the sim's PX4 under-tracking) with a
     0.3 s lag; 45 s at 30 Hz. Returns the range at each tick."""
-    from follow.types import TargetEstimate
-
     controller = FollowController(config)
     dt, target_n, drone_n, drone_v = 1.0 / 30.0, 15.0, 0.0, 0.0
     ranges = []
     for k in range(int(45 / dt)):
         target_n += 1.4 * dt
-        estimate = TargetEstimate(
-            t_s=k * dt, box_xywh_px=(300.0, 200.0, 20.0, 50.0), score=0.9, bearing_deg=0.0,
-            elevation_deg=35.0, range_m=target_n - drone_n, range_source="ground",
-            error_x_norm=0.0, error_y_norm=0.0, target_vel_north_m_s=1.4,
-            target_vel_east_m_s=0.0, bearing_body_deg=0.0, vehicle_yaw_deg=0.0,
-        )  # fmt: skip
+        estimate = _straight_ahead(k * dt, target_n - drone_n, 1.4)
         command = controller.step(estimate, dt)
         drone_v += (tracking * command.forward_m_s - drone_v) * dt / 0.3
         drone_n += drone_v * dt
@@ -396,13 +399,7 @@ def test_fast_target_is_held_once_the_vehicles_speed_ratio_is_learned() -> None:
         errors = []
         for k in range(int(60 / dt)):
             target_n += 8.0 * dt
-            estimate = TargetEstimate(
-                t_s=k * dt, box_xywh_px=(300.0, 200.0, 20.0, 50.0), score=0.9,
-                bearing_deg=0.0, elevation_deg=35.0, range_m=target_n - drone_n,
-                range_source="ground", error_x_norm=0.0, error_y_norm=0.0,
-                target_vel_north_m_s=8.0, target_vel_east_m_s=0.0, bearing_body_deg=0.0,
-                vehicle_yaw_deg=0.0,
-            )  # fmt: skip
+            estimate = _straight_ahead(k * dt, target_n - drone_n, 8.0)
             command = controller.step(estimate, dt)
             drone_v += (0.78 * command.forward_m_s - drone_v) * dt / 0.35
             drone_n += drone_v * dt
@@ -425,11 +422,7 @@ def test_planned_approach_closes_without_overshoot_within_its_limits() -> None:
     dt, drone_n, drone_v = 1.0 / 30.0, 0.0, 0.0
     ranges, setpoints, closings = [], [], []
     for k in range(int(30 / dt)):
-        estimate = TargetEstimate(
-            t_s=k * dt, box_xywh_px=(300.0, 200.0, 20.0, 50.0), score=0.9, bearing_deg=0.0,
-            elevation_deg=35.0, range_m=18.0 - drone_n, range_source="ground",
-            error_x_norm=0.0, error_y_norm=0.0, bearing_body_deg=0.0, vehicle_yaw_deg=0.0,
-        )  # fmt: skip
+        estimate = _straight_ahead(k * dt, 18.0 - drone_n)
         command = controller.step(estimate, dt)
         setpoint_m, closing_m_s = controller.range_setpoint
         setpoints.append(setpoint_m)
@@ -448,11 +441,7 @@ def test_planned_approach_closes_without_overshoot_within_its_limits() -> None:
     drone_n = drone_v = 0.0
     lowest = 18.0
     for k in range(int(30 / dt)):
-        estimate = TargetEstimate(
-            t_s=k * dt, box_xywh_px=(300.0, 200.0, 20.0, 50.0), score=0.9, bearing_deg=0.0,
-            elevation_deg=35.0, range_m=18.0 - drone_n, range_source="ground",
-            error_x_norm=0.0, error_y_norm=0.0, bearing_body_deg=0.0, vehicle_yaw_deg=0.0,
-        )  # fmt: skip
+        estimate = _straight_ahead(k * dt, 18.0 - drone_n)
         command = plain.step(estimate, dt)
         drone_v += (command.forward_m_s - drone_v) * dt / 0.35
         drone_n += drone_v * dt
@@ -488,12 +477,7 @@ def test_integral_gives_up_its_share_when_the_speed_ratio_arrives() -> None:
             integral_before = controller.terms["forward"].i
             controller.set_vehicle_speed_ratio(0.78)
         target_n += 1.4 * dt
-        estimate = TargetEstimate(
-            t_s=k * dt, box_xywh_px=(300.0, 200.0, 20.0, 50.0), score=0.9, bearing_deg=0.0,
-            elevation_deg=35.0, range_m=target_n - drone_n, range_source="ground",
-            error_x_norm=0.0, error_y_norm=0.0, target_vel_north_m_s=1.4,
-            target_vel_east_m_s=0.0, bearing_body_deg=0.0, vehicle_yaw_deg=0.0,
-        )  # fmt: skip
+        estimate = _straight_ahead(k * dt, target_n - drone_n, 1.4)
         command = controller.step(estimate, dt)
         drone_v += (0.78 * command.forward_m_s - drone_v) * dt / 0.35
         drone_n += drone_v * dt
