@@ -8,6 +8,13 @@ station's RTL or mission, the autopilot's own failsafe), the app has yielded: it
 its setpoints without stopping offboard and never commands a mode again, until an
 explicit grant (the operator engages anew, or a config-allowed take-off).
 
+A mode report can be older than the app's newest command: heartbeats come at about
+1 Hz, and a report queued while the event loop was held up arrives late. So until the
+vehicle is seen in the newest command's mode, the modes it could still report from
+before the command (the mode read when it went out, and the modes of the app's
+previous commands, not yet seen) are not someone else's; and a reading taken while an
+earlier command was still unseen confirms nothing. Every other mode yields at once.
+
 Pure and thread-safe (the dead-man's watchdog asks from its own thread).
 """
 
@@ -57,8 +64,9 @@ class ModeAuthority:
 
     ``grant`` starts an app-owned episode (engage, a config-allowed take-off);
     ``commanded`` records a follow-up command within it; ``observe`` is fed every
-    reported mode. Until the commanded mode is first seen, the mode the vehicle was in
-    when the command went out is tolerated (the switch takes a heartbeat or two).
+    reported mode (each report once). Until the commanded mode is first seen, the mode
+    the vehicle was in when the command went out, and the modes of an earlier command
+    not yet seen, are tolerated (the switch takes a heartbeat or two).
     """
 
     def __init__(self) -> None:
@@ -67,6 +75,7 @@ class ModeAuthority:
         self._transit: frozenset[FlightMode] = frozenset()
         self._yielded_to: FlightMode | None = None
         self._confirmed = False  # an owned mode has been seen since the last command
+        self._command: ModeCommand | None = None  # the newest command (grant or follow-up)
         self._results = _RESULTS
 
     def use_ardupilot(self) -> None:
@@ -85,6 +94,14 @@ class ModeAuthority:
         """The mode someone else set, once the app has yielded (None otherwise)."""
         with self._lock:
             return self._yielded_to
+
+    @property
+    def pending(self) -> ModeCommand | None:
+        """The app's newest mode command while the vehicle has not yet been seen in a
+        mode it sets (None once seen, or once the app has yielded): until then, the
+        mode read may be from before the command."""
+        with self._lock:
+            return self._command if self._owned and not self._confirmed else None
 
     def grant(self, command: ModeCommand, current: FlightMode) -> None:
         """An explicit grant: the app now owns the mode ``command`` sets."""
@@ -121,6 +138,11 @@ class ModeAuthority:
 
     def _set(self, command: ModeCommand, current: FlightMode) -> None:
         owned = self._results[command]
+        # While the previous command is unseen, the reading may predate it: it neither
+        # confirms this command nor rules out the previous command's modes still showing.
+        earlier_unseen = bool(self._owned) and not self._confirmed
+        tolerated = {current} | (self._owned | self._transit if earlier_unseen else set())
+        self._command = command
         self._owned = owned
-        self._confirmed = current in owned
-        self._transit = frozenset() if current in owned else frozenset({current})
+        self._confirmed = current in owned and not earlier_unseen
+        self._transit = frozenset() if self._confirmed else frozenset(tolerated) - owned

@@ -74,6 +74,7 @@ class SafetySupervisor:
         self._last_output = VelocityCommand.zero()
         self._last_filter_s = math.nan
         self._modes = ModeAuthority()
+        self._mode_seen: FlightMode | None = None  # the mode last fed to _modes
 
     # -- queries ------------------------------------------------------------------------
 
@@ -198,6 +199,12 @@ class SafetySupervisor:
         if tel.flight_mode not in c.engage_modes:
             allowed = ", ".join(m.value for m in c.engage_modes)
             return f"flight mode {tel.flight_mode.value} not in {allowed}"
+        pending = self._modes.pending
+        if pending is not None:  # the mode read may predate the app's last command
+            return (
+                f"the vehicle has not yet reported the app's last mode command "
+                f"({pending.value}; it reads {tel.flight_mode.value})"
+            )
         return self._envelope_breach(tel, strict=True) or self._target_breach(self._estimate)
 
     # -- events -------------------------------------------------------------------------
@@ -245,7 +252,12 @@ class SafetySupervisor:
         self._telemetry_s = min(data_s, now_s) if math.isfinite(data_s) else -math.inf
         if telemetry.autopilot == "ardupilot":
             self._modes.use_ardupilot()
-        yielded = self._modes.observe(telemetry.flight_mode)
+        # Each mode once, as it changes: a snapshot repeats its mode until the next
+        # heartbeat, and a repeat of a reading from before a command is no news of it.
+        yielded = False
+        if telemetry.flight_mode != self._mode_seen:
+            self._mode_seen = telemetry.flight_mode
+            yielded = self._modes.observe(telemetry.flight_mode)
         if not telemetry.connected:
             return self._link_lost(now_s)
         if telemetry.invalid and self.state in _ENGAGED:

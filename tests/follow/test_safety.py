@@ -370,6 +370,28 @@ def test_only_engage_leaves_hold() -> None:
     assert d.sup.engage(d.t).accepted and d.sup.state == FollowState.FOLLOWING
 
 
+def test_engage_waits_for_the_vehicle_to_report_the_apps_hold() -> None:
+    # The app held (it stopped offboard); the mode in its snapshot still reads OFFBOARD
+    # (heartbeats come at ~1 Hz). Engaged on that, the HOLD reported a moment later read
+    # as a pilot's takeover, and the engage ended at once.
+    d = Driver()
+    d.follow()
+    decision = d.sup.hold(d.t, "MQTT broker lost")
+    assert _kinds(list(decision.actions)) == [SendZero, StopOffboard, Hold]
+    d.step()
+    refused = d.sup.engage(d.t)
+    assert not refused.accepted and "not yet reported" in refused.reason, refused.reason
+    assert d.sup.state == FollowState.HOLD
+    d.telemetry = replace(d.telemetry, flight_mode=FlightMode.HOLD)
+    d.step()
+    assert d.sup.engage(d.t).accepted
+    d.step(5)  # HOLD, as reported before OFFBOARD comes up: not a takeover
+    assert d.sup.state == FollowState.FOLLOWING
+    d.telemetry = replace(d.telemetry, flight_mode=FlightMode.OFFBOARD)
+    d.step(5)
+    assert d.sup.state == FollowState.FOLLOWING
+
+
 def test_disengage_cancel_and_select_rules() -> None:
     d = Driver()
     d.follow()
