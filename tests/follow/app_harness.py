@@ -110,13 +110,19 @@ def _dump_stuck_shutdown(task: asyncio.Task[Any]) -> None:
 
 
 async def wait_until(
-    predicate: Callable[[], bool], timeout_s: float, what: str, poll_s: float = 0.02
+    predicate: Callable[[], bool],
+    timeout_s: float,
+    what: str,
+    poll_s: float = 0.02,
+    context: Callable[[], str] | None = None,
 ) -> float:
-    """Wait for ``predicate``; the monotonic time it became true."""
+    """Wait for ``predicate``; the monotonic time it became true. On a timeout the error
+    names ``what`` and, if given, ``context()`` (what the app was doing)."""
     deadline = time.monotonic() + timeout_s
     while not predicate():
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+            seen = f"; {context()}" if context is not None else ""
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}{seen}")
         await asyncio.sleep(poll_s)
     return time.monotonic()
 
@@ -126,6 +132,18 @@ async def wait_for_state(app: FollowApp, state: FollowState, timeout_s: float) -
     await wait_until(lambda: app.state == state, timeout_s, f"state {state.value}")
     times = [tr.t_s for tr in app.supervisor.transitions if tr.to_state == state]
     return times[-1]
+
+
+def app_context(app: FollowApp) -> str:
+    """The app's state, the vehicle's mode and the last transitions, for a failure message."""
+    assert app.link is not None
+    recent = "; ".join(
+        f"{tr.t_s:.2f} {tr.to_state.value}: {tr.reason}" for tr in app.supervisor.transitions[-5:]
+    )
+    return (
+        f"state {app.state.value}, vehicle in {app.link.telemetry().flight_mode.value}, "
+        f"transitions: {recent}"
+    )
 
 
 def transition_times(app: FollowApp, state: FollowState) -> list[float]:

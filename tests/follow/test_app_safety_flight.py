@@ -14,6 +14,7 @@ from pymavlink import mavutil
 from follow.types import FlightMode, FollowState
 from tests.follow.app_harness import (
     app_config,
+    app_context,
     free_udp_port,
     running_app,
     vehicle_setpoints,
@@ -65,7 +66,10 @@ def test_dead_mans_switch_then_pilot_takeover(tmp_path: Path) -> None:
 
             await asyncio.wait_for(engage(), 15.0)
             await wait_until(
-                lambda: app.link.telemetry().flight_mode == FlightMode.OFFBOARD, 5.0, "OFFBOARD"
+                lambda: app.link.telemetry().flight_mode == FlightMode.OFFBOARD,
+                5.0,
+                "OFFBOARD",
+                context=lambda: app_context(app),
             )
             pilot = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255)
             try:

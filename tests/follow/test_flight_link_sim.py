@@ -331,6 +331,11 @@ def test_ardupilot_home_seen_by_a_link_that_connects_after_home_was_set() -> Non
     async def scenario() -> bool:
         await link.connect()
         home = link.telemetry().home_valid
+        # The rate requests go out from a task after connect: wait for the vehicle to
+        # have the HOME_POSITION stream before closing the link.
+        deadline = time.monotonic() + 10.0
+        while vehicle.scheduler.rate("HOME_POSITION") <= 0.0 and time.monotonic() < deadline:
+            await asyncio.sleep(0.1)
         await link.close()
         return home
 
