@@ -75,6 +75,7 @@ class SafetySupervisor:
         self._last_filter_s = math.nan
         self._modes = ModeAuthority()
         self._mode_seen: FlightMode | None = None  # the mode last fed to _modes
+        self._mode_command_s = -math.inf  # when the app last commanded a mode
 
     # -- queries ------------------------------------------------------------------------
 
@@ -135,7 +136,7 @@ class SafetySupervisor:
 
     def cancel(self, now_s: float) -> Decision:
         """Forget the target; stop following if engaged."""
-        actions = self._stop_actions("target cancelled") if self._offboard_active else []
+        actions = self._stop_actions("target cancelled", now_s) if self._offboard_active else []
         self._confident = 0
         self._estimate = None
         self._abort_pending = False
@@ -146,7 +147,7 @@ class SafetySupervisor:
         """Stop following; keep tracking."""
         if self.state not in _ENGAGED:
             return Decision(True, "not engaged")
-        actions = self._stop_actions("disengaged")
+        actions = self._stop_actions("disengaged", now_s)
         self._to(FollowState.TRACKING, now_s, reason)
         return Decision(True, "disengaged", tuple(actions))
 
@@ -169,6 +170,7 @@ class SafetySupervisor:
         self._offboard_start_s = now_s
         assert self._telemetry is not None  # engage_blocker checked it
         self._modes.grant(ModeCommand.OFFBOARD, self._telemetry.flight_mode)
+        self._mode_command_s = now_s
         self._abort_pending = False
         self._lost_s = math.nan
         self._last_output = VelocityCommand.zero()
@@ -199,8 +201,11 @@ class SafetySupervisor:
         if tel.flight_mode not in c.engage_modes:
             allowed = ", ".join(m.value for m in c.engage_modes)
             return f"flight mode {tel.flight_mode.value} not in {allowed}"
+        # Within offboard_confirm_s of the app's last mode command, a mode read before it
+        # shows may predate it (after that, the vehicle refused it: the reading stands).
         pending = self._modes.pending
-        if pending is not None:  # the mode read may predate the app's last command
+        recent = now_s - self._mode_command_s <= c.offboard_confirm_s
+        if pending is not None and recent:
             return (
                 f"the vehicle has not yet reported the app's last mode command "
                 f"({pending.value}; it reads {tel.flight_mode.value})"
@@ -265,7 +270,7 @@ class SafetySupervisor:
         mode = telemetry.flight_mode
         if self._hold_on_reconnect:
             self._hold_on_reconnect = False
-            if mode == FlightMode.OFFBOARD and self._modes.commanded(ModeCommand.HOLD, mode):
+            if mode == FlightMode.OFFBOARD and self._commanded(ModeCommand.HOLD, now_s):
                 self._record(now_s, "flight link back: hold")
                 return [StopOffboard("flight link back"), Hold("flight link back")]
             self._record(now_s, f"flight link back, vehicle in {mode.value}: no mode commanded")
@@ -327,7 +332,7 @@ class SafetySupervisor:
             self._abort_pending = False
             reason = f"target lost for {c.lost_abort_s:g} s"
             command = ModeCommand.LAND if c.lost_action == "land" else ModeCommand.RTL
-            if not self._modes.commanded(command, self._current_mode()):
+            if not self._commanded(command, now_s):
                 mode = self._current_mode().value
                 self._record(now_s, f"lost_action {c.lost_action} skipped: vehicle in {mode}")
                 return []
@@ -398,16 +403,23 @@ class SafetySupervisor:
         return [SendZero(reason)]
 
     def _hold(self, now_s: float, reason: str) -> list[Action]:
-        actions = self._stop_actions(reason) if self._offboard_active else []
+        actions = self._stop_actions(reason, now_s) if self._offboard_active else []
         self._to(FollowState.HOLD, now_s, reason)
         return actions
 
     def _current_mode(self) -> FlightMode:
         return self._telemetry.flight_mode if self._telemetry is not None else FlightMode.UNKNOWN
 
-    def _stop_actions(self, reason: str) -> list[Action]:
+    def _commanded(self, command: ModeCommand, now_s: float) -> bool:
+        """Record a mode command the app is about to send (False: it may not)."""
+        if not self._modes.commanded(command, self._current_mode()):
+            return False
+        self._mode_command_s = now_s
+        return True
+
+    def _stop_actions(self, reason: str, now_s: float) -> list[Action]:
         self._offboard_active = False
-        if self._modes.commanded(ModeCommand.HOLD, self._current_mode()):
+        if self._commanded(ModeCommand.HOLD, now_s):
             return [SendZero(reason), StopOffboard(reason), Hold(reason)]
         return [SendZero(reason), StopSetpoints(reason)]  # someone else's mode: leave it
 

@@ -392,6 +392,18 @@ def test_engage_waits_for_the_vehicle_to_report_the_apps_hold() -> None:
     assert d.sup.state == FollowState.FOLLOWING
 
 
+def test_a_refused_hold_blocks_engage_only_while_the_report_may_be_stale() -> None:
+    # The vehicle refused the app's Hold and stays in OFFBOARD: after offboard_confirm_s
+    # the reading is current, not stale, and engage is judged on it.
+    d = Driver(SafetyConfig(offboard_confirm_s=1.0))
+    d.follow()
+    d.sup.hold(d.t, "MQTT broker lost")
+    d.step()
+    assert not d.sup.engage(d.t).accepted
+    d.step(int(1.2 / DT))
+    assert d.sup.engage(d.t).accepted and d.sup.state == FollowState.FOLLOWING
+
+
 def test_disengage_cancel_and_select_rules() -> None:
     d = Driver()
     d.follow()
