@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from follow.config._base import Section
 
@@ -61,8 +61,31 @@ class YawAxisConfig(PidGainsConfig):
     )
 
 
+# Each axis's embedded defaults, where they differ from its class's. A config that names
+# some of an axis's fields keeps these for the rest (merged before validation), as a
+# config that names none does.
+_AXIS_DEFAULTS: dict[str, dict[str, Any]] = {
+    "yaw": {"kp_per_s": 1.5, "kd": 0.05},
+    "forward": {"kp_per_s": 0.6, "ki_per_s2": 0.15, "kd": 0.1, "integral_band": 1.0},
+    "vertical": {"kp_per_s": 0.8, "max_speed_m_s": 1.5, "max_accel_m_s2": 1.5},
+}  # fmt: skip
+
+
 class ControllerConfig(Section):
     """PID visual servoing toward a follow distance and height behind the target."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _axis_defaults(cls, data: Any) -> Any:
+        """An axis given in part keeps its embedded defaults for the fields not given."""
+        if not isinstance(data, dict):
+            return data
+        merged = dict(data)
+        for name, defaults in _AXIS_DEFAULTS.items():
+            given = merged.get(name)
+            if isinstance(given, dict):
+                merged[name] = {**defaults, **given}
+        return merged
 
     follow_distance_m: float = Field(
         default=12.0,
@@ -142,19 +165,15 @@ class ControllerConfig(Section):
         "(and by at least its inverse) (-).",
     )
     yaw: YawAxisConfig = Field(
-        default_factory=lambda: YawAxisConfig(kp_per_s=1.5, kd=0.05),
+        default_factory=lambda: YawAxisConfig(**_AXIS_DEFAULTS["yaw"]),
         description="Yaw rate from the bearing error.",
     )
     forward: LinearAxisConfig = Field(
-        default_factory=lambda: LinearAxisConfig(
-            kp_per_s=0.6, ki_per_s2=0.15, kd=0.1, integral_band=1.0
-        ),
+        default_factory=lambda: LinearAxisConfig(**_AXIS_DEFAULTS["forward"]),
         description="Forward speed from the range error.",
     )
     vertical: LinearAxisConfig = Field(
-        default_factory=lambda: LinearAxisConfig(
-            kp_per_s=0.8, max_speed_m_s=1.5, max_accel_m_s2=1.5
-        ),
+        default_factory=lambda: LinearAxisConfig(**_AXIS_DEFAULTS["vertical"]),
         description="Vertical speed from the height error.",
     )
     right_max_speed_m_s: float = Field(

@@ -66,6 +66,23 @@ def test_sitl_and_real_vehicle_permissions() -> None:
     assert real.safety.max_horizontal_speed_m_s < sim.safety.max_horizontal_speed_m_s
 
 
+@pytest.mark.parametrize("axis", ["forward", "vertical", "yaw"])
+def test_an_axis_given_in_part_keeps_its_other_defaults(axis: str, tmp_path: Path) -> None:
+    # `--set controller.forward.max_speed_m_s=6` gave the forward loop kp 0.5, ki 0, kd 0
+    # and no integral band: the class's defaults, not the shipped loop's.
+    default = getattr(ControllerConfig(), axis).model_dump()
+    field = "max_rate_deg_s" if axis == "yaw" else "max_speed_m_s"
+    via_set = getattr(load_config(None, [f"controller.{axis}.{field}=3"]).controller, axis)
+    via_file = getattr(
+        load_config(_write(tmp_path, f"controller:\n  {axis}:\n    {field}: 3\n")).controller,
+        axis,
+    )
+    for given in (via_set, via_file):
+        assert given.model_dump() == {**default, field: 3.0}
+    explicit = load_config(None, ["controller.forward.integral_band=null"]).controller.forward
+    assert explicit.integral_band is None  # a field given stays given, None included
+
+
 def test_overrides_parse_yaml_scalars() -> None:
     config = load_config(
         None,
