@@ -8,8 +8,11 @@ the sim camera). For every tracked frame while FOLLOWING, after ``--skip-s`` sec
 it, the tracker's box is compared with the renderer's visible box of the same frame. One
 JSON line: mean and standard deviation of the x, y, width, height and bottom-edge
 differences in pixels (tracker minus truth; a negative bottom edge is a box whose feet are
-too high in the image, which the flat-ground range reads as too far), with the flight's
-steady-state distance error. A range bias from the box shows here first.
+too high in the image, which the flat-ground range reads as too far), the estimate's
+range error along the line of sight (the filtered target position minus the truth's, in
+metres; positive: the estimate is too far), the box centre's height the estimator learned
+(``range_cue: centre``), and the flight's steady-state distance error. A range bias from
+the box shows here first.
 """
 
 from __future__ import annotations
@@ -36,9 +39,10 @@ from follow.types import FollowState  # noqa: E402
 from tests.follow.app_harness import free_udp_port  # noqa: E402
 
 Box = tuple[float, float, float, float]
+Pair = tuple[float, Box, Box, float]  # time, tracker box, truth box, range error (m)
 
 
-async def _fly(args: argparse.Namespace) -> tuple[list[tuple[float, Box, Box]], dict[str, Any]]:
+async def _fly(args: argparse.Namespace) -> tuple[list[Pair], dict[str, Any]]:
     port = free_udp_port()
     scenario = REPO_ROOT / "configs" / "scenarios" / f"{args.scenario}.yaml"
     overrides = [f"sim.scenario={scenario}", f"sim.api_port={port}",
@@ -50,7 +54,7 @@ async def _fly(args: argparse.Namespace) -> tuple[list[tuple[float, Box, Box]], 
         load_config(None, overrides),
         AppOptions(duration_s=args.duration, write_video=False, install_signal_handlers=False),
     )
-    pairs: list[tuple[float, Box, Box]] = []
+    pairs: list[Pair] = []
     seen: set[int] = set()
     tick = app._tick
 
@@ -61,23 +65,34 @@ async def _fly(args: argparse.Namespace) -> tuple[list[tuple[float, Box, Box]], 
             return
         seen.add(track.frame_index)
         truth = source.truth_for(track.frame_index)  # type: ignore[attr-defined]
-        if app.state == FollowState.FOLLOWING and truth is not None and truth.box_xywh_px:
-            pairs.append((now, track.box_xywh, truth.box_xywh_px))
+        estimate, telemetry = app.live.estimate, app.live.telemetry
+        if app.state != FollowState.FOLLOWING or truth is None or not truth.box_xywh_px:
+            return
+        if estimate is None:
+            return
+        true_ne = np.asarray(truth.target_position_ned_m[:2], dtype=float)
+        sight = true_ne - np.array([telemetry.north_m, telemetry.east_m])
+        unit = sight / max(float(np.linalg.norm(sight)), 1e-9)
+        miss = np.array([estimate.target_north_m, estimate.target_east_m]) - true_ne
+        pairs.append((now, track.box_xywh, truth.box_xywh_px, float(miss @ unit)))
 
     app._tick = observed_tick  # type: ignore[method-assign]
     summary = await app.run()
+    learned = app.estimator.centre_height_m if app.estimator is not None else None
+    summary["centre_height_m"] = None if learned is None else round(learned, 3)
     return pairs, summary
 
 
-def _stats(pairs: list[tuple[float, Box, Box]], skip_s: float) -> dict[str, Any]:
+def _stats(pairs: list[Pair], skip_s: float) -> dict[str, Any]:
     if not pairs:
         return {"frames": 0}
     t0 = pairs[0][0]
-    kept = [(b, t) for now, b, t in pairs if now - t0 >= skip_s]
+    kept = [(b, t, r) for now, b, t, r in pairs if now - t0 >= skip_s]
     if not kept:
         return {"frames": 0}
-    box = np.array([b for b, _ in kept])
-    truth = np.array([t for _, t in kept])
+    box = np.array([b for b, _, _ in kept])
+    truth = np.array([t for _, t, _ in kept])
+    range_error = np.array([r for _, _, r in kept])
     diff = box - truth
     bottom = (box[:, 1] + box[:, 3]) - (truth[:, 1] + truth[:, 3])
     out: dict[str, Any] = {"frames": len(kept)}
@@ -87,6 +102,8 @@ def _stats(pairs: list[tuple[float, Box, Box]], skip_s: float) -> dict[str, Any]
         out[f"{name}_px_std"] = round(float(diff[:, i].std()), 2)
     out["bottom_px_mean"] = round(float(bottom.mean()), 2)
     out["bottom_px_std"] = round(float(bottom.std()), 2)
+    out["range_error_m_mean"] = round(float(range_error.mean()), 3)
+    out["range_error_m_std"] = round(float(range_error.std()), 3)
     return out
 
 
@@ -103,6 +120,7 @@ def main() -> None:
     steady = summary.get("steady_state_distance_error_rms_m")
     line = {"bench": "box_bias", "tracker": args.tracker, "scenario": args.scenario,
             "overrides": args.overrides, **_stats(pairs, args.skip_s),
+            "centre_height_m": summary.get("centre_height_m"),
             "steady_state_distance_error_rms_m": steady}  # fmt: skip
     print(json.dumps(line), flush=True)
 

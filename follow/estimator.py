@@ -8,13 +8,21 @@ Per accepted box:
 
 1. Bearing and elevation of the box centre from ``CameraModel.pixel_angles_deg``, and the
    horizontal bearing from the vehicle's heading from the centre's NED ray.
-2. Range: the ray through the box's bottom centre (the target's feet) meets the flat
-   ground (``CameraModel.ground_point``); that is the near edge of the footprint, so the
-   point moves half ``target_width_m`` further along the ray to the target's centre.
-   When that ray is within ``min_ray_depression_deg`` of the horizon, misses the ground,
-   lands beyond ``max_ground_range_m``, or the feet are cut off by the image edge, the
-   box size and a known target height (or width) give the distance along the centre ray
-   instead.
+2. Range, from the feet: the ray through the box's bottom centre meets the flat ground
+   (``CameraModel.ground_point``); that is the near edge of the footprint, so the point
+   moves half ``target_width_m`` further along the ray to the target's centre.
+   Range, from the centre (``range_cue: centre``, the default): on the target's first box
+   with a feet range, the height above the ground at which the box centre's ray passes
+   the target is learned (``centre_height_m``); from then on the centre's ray meets the
+   plane at that height. A tracker's centre is surer than its size (a box that comes out
+   short at both ends moves its bottom, which the feet read as a longer range, but its
+   centre only by half the difference of the two ends), and the first box, nearest the
+   one the operator drew, is the one whose extent is trusted (docs/control.md).
+   The centre needs the whole box in view, the feet need the feet; a ray within
+   ``min_ray_depression_deg`` of the horizon, missing its plane or landing beyond
+   ``max_ground_range_m`` gives no range. Where the centre gives none the feet are tried,
+   and where neither does, the box size and a known target height (or width) give the
+   distance along the centre ray.
 3. Gates reject a box whose centre jumps, whose area changes too fast, or whose range
    disagrees with the prediction; after ``gate_reset_frames`` rejections in a row the
    filter restarts on the new box (the tracker may be right and we wrong).
@@ -24,6 +32,7 @@ Per accepted box:
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from typing import Protocol
@@ -35,6 +44,8 @@ from follow.geometry import CameraModel, Pose
 from follow.types import TargetEstimate, Telemetry
 
 __all__ = ["TargetEstimator", "TrackResultLike", "wrap_deg"]
+
+_log = logging.getLogger(__name__)
 
 
 class TrackResultLike(Protocol):
@@ -83,12 +94,20 @@ class TargetEstimator:
         self.config = config or EstimatorConfig()
         self._state: _FilterState | None = None
         self._gated_in_a_row = 0
+        self._centre_height_m: float | None = None
         self.rejected_count = 0
         self.last_rejection: str | None = None
 
+    @property
+    def centre_height_m(self) -> float | None:
+        """How high above the ground the box centre's ray passes the target, learned on
+        its first box with a feet range; None until then (or with ``range_cue: feet``)."""
+        return self._centre_height_m
+
     def reset(self) -> None:
-        """Forget the target (a new selection, or a long loss)."""
+        """Forget the target (a new selection): its filter and its learned centre height."""
         self._restart()
+        self._centre_height_m = None
         self.last_rejection = None
 
     def _restart(self) -> None:
@@ -157,26 +176,86 @@ class TargetEstimator:
     def _measure(self, box: tuple[float, float, float, float], pose: Pose) -> _Measurement | None:
         cfg = self.config
         k = self.camera.intrinsics
+        _x, y, _w, h = box
+        feet_visible = y + h < k.height_px - cfg.border_margin_px
+        head_visible = y > cfg.border_margin_px
+        feet = self._measure_feet(box, pose) if feet_visible else None
+        if cfg.range_cue == "centre" and feet_visible and head_visible:
+            if self._centre_height_m is None and feet is not None:
+                self._centre_height_m = self._learn_centre_height(box, feet, pose)
+            if self._centre_height_m is not None:
+                centre = self._measure_centre(box, pose, self._centre_height_m)
+                if centre is not None:
+                    return centre
+        if feet is not None:
+            return feet
+        return self._measure_from_size(box, pose, use_height=feet_visible and head_visible)
+
+    def _measure_feet(
+        self, box: tuple[float, float, float, float], pose: Pose
+    ) -> _Measurement | None:
+        cfg = self.config
         x, y, w, h = box
         u_c, v_feet = x + w / 2.0, y + h
-        feet_visible = v_feet < k.height_px - cfg.border_margin_px
-        if feet_visible:
-            ray = self.camera.pixel_ray_ned(u_c, v_feet, pose)
-            depression_deg = math.degrees(math.asin(max(-1.0, min(1.0, float(ray[2])))))
-            if depression_deg >= cfg.min_ray_depression_deg:
-                point = self.camera.ground_point(u_c, v_feet, pose, cfg.ground_down_m)
-                if point is not None:
-                    # The box bottom is the near edge of the footprint: the target's centre
-                    # lies about half its width further along the ray.
-                    horiz = math.hypot(float(ray[0]), float(ray[1]))
-                    if horiz > 1e-9:
-                        push = cfg.target_width_m / 2.0 / horiz
-                        point = point + push * np.array([ray[0], ray[1], 0.0])
-                    rng = math.hypot(point[0] - pose.north_m, point[1] - pose.east_m)
-                    if rng <= cfg.max_ground_range_m:
-                        return _Measurement(float(point[0]), float(point[1]), "ground")
-        head_visible = y > cfg.border_margin_px
-        return self._measure_from_size(box, pose, use_height=feet_visible and head_visible)
+        ray = self.camera.pixel_ray_ned(u_c, v_feet, pose)
+        if _depression_deg(ray) < cfg.min_ray_depression_deg:
+            return None
+        point = self.camera.ground_point(u_c, v_feet, pose, cfg.ground_down_m)
+        if point is None:
+            return None
+        # The box bottom is the near edge of the footprint: the target's centre lies
+        # about half its width further along the ray.
+        horiz = math.hypot(float(ray[0]), float(ray[1]))
+        if horiz > 1e-9:
+            push = cfg.target_width_m / 2.0 / horiz
+            point = point + push * np.array([ray[0], ray[1], 0.0])
+        if math.hypot(point[0] - pose.north_m, point[1] - pose.east_m) > cfg.max_ground_range_m:
+            return None
+        return _Measurement(float(point[0]), float(point[1]), "ground")
+
+    def _learn_centre_height(
+        self, box: tuple[float, float, float, float], feet: _Measurement, pose: Pose
+    ) -> float | None:
+        """The height above the ground at which the centre's ray reaches the target's
+        horizontal distance (from its feet), bounded to (0, ``target_height_m``]."""
+        cfg = self.config
+        x, y, w, h = box
+        origin = self.camera.camera_position_ned(pose)
+        ray = self.camera.pixel_ray_ned(x + w / 2.0, y + h / 2.0, pose)
+        horiz = math.hypot(float(ray[0]), float(ray[1]))
+        if horiz <= 1e-9:
+            return None
+        distance_m = math.hypot(feet.north_m - origin[0], feet.east_m - origin[1])
+        down_m = float(origin[2]) + distance_m / horiz * float(ray[2])
+        height_m = cfg.ground_down_m - down_m
+        if not math.isfinite(height_m):
+            return None
+        bounded = min(max(height_m, 0.05), cfg.target_height_m)
+        if bounded != height_m:
+            _log.warning(
+                "the first box puts the target's centre %.2f m above the ground; ranging "
+                "from %.2f m (estimator.target_height_m bounds it)",
+                height_m,
+                bounded,
+            )
+        else:
+            _log.info("ranging from the box centre, %.2f m above the ground", bounded)
+        return bounded
+
+    def _measure_centre(
+        self, box: tuple[float, float, float, float], pose: Pose, centre_height_m: float
+    ) -> _Measurement | None:
+        cfg = self.config
+        x, y, w, h = box
+        u_c, v_c = x + w / 2.0, y + h / 2.0
+        if _depression_deg(self.camera.pixel_ray_ned(u_c, v_c, pose)) < cfg.min_ray_depression_deg:
+            return None
+        point = self.camera.ground_point(u_c, v_c, pose, cfg.ground_down_m - centre_height_m)
+        if point is None:
+            return None
+        if math.hypot(point[0] - pose.north_m, point[1] - pose.east_m) > cfg.max_ground_range_m:
+            return None
+        return _Measurement(float(point[0]), float(point[1]), "centre")
 
     def _measure_from_size(
         self, box: tuple[float, float, float, float], pose: Pose, use_height: bool
@@ -298,6 +377,11 @@ class TargetEstimator:
             vehicle_height_m=pose.height_m,
             vehicle_yaw_deg=math.degrees(pose.yaw_rad),
         )
+
+
+def _depression_deg(ray_ned: np.ndarray) -> float:
+    """How far a unit NED ray points below the horizon (deg)."""
+    return math.degrees(math.asin(max(-1.0, min(1.0, float(ray_ned[2])))))
 
 
 def _pose(telemetry: Telemetry) -> Pose | None:

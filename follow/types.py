@@ -181,7 +181,8 @@ class TargetEstimate:
     bearing_deg: float
     elevation_deg: float
     range_m: float
-    range_source: str  # "ground" (flat-ground ray cast) or "box" (box-size fallback)
+    range_source: str  # "centre" or "ground" (flat-ground ray casts of the box centre or
+    # its bottom) or "box" (box-size fallback)
     error_x_norm: float  # box centre offset from image centre, -1..1 of half-width
     error_y_norm: float  # box centre offset from image centre, -1..1 of half-height
     target_vel_north_m_s: float = 0.0

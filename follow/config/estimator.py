@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
 from follow.config._base import Section
@@ -17,6 +19,13 @@ class EstimatorConfig(Section):
     )
     ground_down_m: float = Field(
         default=0.0, ge=-500.0, le=500.0, description="Flat ground plane, NED down of home (m)."
+    )
+    range_cue: Literal["centre", "feet"] = Field(
+        default="centre",
+        description="Which point of the box gives the flat-ground range: 'centre' casts the "
+        "box centre's ray onto the plane at the height the centre sat above the ground on "
+        "the target's first box (its feet's range then); 'feet' casts the box bottom onto "
+        "the ground. A tracker's box size is less certain than its centre.",
     )
     target_height_m: float = Field(
         default=1.7, gt=0.05, le=20.0, description="Prior target height for the box-size range (m)."

@@ -71,13 +71,14 @@ def _box(
     return box
 
 
+@pytest.mark.parametrize("cue, source", [("feet", "ground"), ("centre", "centre")])
 @pytest.mark.parametrize("target", [(15.0, 0.0), (20.0, 4.0), (12.0, -3.0), (30.0, 2.0)])
-def test_ground_range_from_the_feet(target: tuple[float, float]) -> None:
+def test_ground_range_from_the_feet(target: tuple[float, float], cue: str, source: str) -> None:
     telem = _telemetry()
-    est = TargetEstimator(CAMERA, EstimatorConfig()).update(
+    est = TargetEstimator(CAMERA, EstimatorConfig(range_cue=cue)).update(
         Result(_box(CAMERA, target, telem)), FRAME, telem, 0.0
     )
-    assert est is not None and est.range_source == "ground"
+    assert est is not None and est.range_source == source
     truth = math.hypot(*target)
     assert est.range_m == pytest.approx(truth, rel=0.02)
     assert est.bearing_body_deg == pytest.approx(
@@ -86,14 +87,74 @@ def test_ground_range_from_the_feet(target: tuple[float, float]) -> None:
     assert est.vehicle_height_m == 10.0
 
 
-def test_ground_range_with_an_unstabilised_camera_and_attitude() -> None:
+@pytest.mark.parametrize("cue, source", [("feet", "ground"), ("centre", "centre")])
+def test_ground_range_with_an_unstabilised_camera_and_attitude(cue: str, source: str) -> None:
     camera = CameraModel(CameraIntrinsics(640, 480, 80.0), CameraMount(30.0, stabilised=False))
     telem = _telemetry(n=5.0, e=-2.0, yaw=30.0, roll=5.0, pitch=-8.0)
     target = (5.0 + 15.0 * math.cos(math.radians(35)), -2.0 + 15.0 * math.sin(math.radians(35)))
-    est = TargetEstimator(camera).update(Result(_box(camera, target, telem)), FRAME, telem, 0.0)
-    assert est is not None and est.range_source == "ground"
+    estimator = TargetEstimator(camera, EstimatorConfig(range_cue=cue))
+    est = estimator.update(Result(_box(camera, target, telem)), FRAME, telem, 0.0)
+    assert est is not None and est.range_source == source
     assert est.range_m == pytest.approx(15.0, rel=0.05)
     assert est.bearing_body_deg == pytest.approx(5.0, abs=2.0)
+
+
+def _shrunk(box: tuple[float, float, float, float], px: float) -> tuple[float, float, float, float]:
+    """The box ``px`` shorter at each end: a size regression that comes out short."""
+    x, y, w, h = box
+    return (x, y + px, w, h - 2.0 * px)
+
+
+def test_a_box_short_at_both_ends_leaves_the_centre_range_true() -> None:
+    # SiamAPN's boxes in the sim: 7 px short of a 50 px person, the bottom 4 px high.
+    telem = _telemetry(height=9.5)
+    ranges = {}
+    for cue in ("feet", "centre"):
+        estimator = TargetEstimator(CAMERA, EstimatorConfig(range_cue=cue))
+        first = estimator.update(Result(_box(CAMERA, (15.0, 0.0), telem)), FRAME, telem, 0.0)
+        assert first is not None and first.range_m == pytest.approx(15.0, rel=0.01)
+        est = None
+        for i in range(1, 40):  # the target walks in to 12 m; the boxes come out short
+            t = i / 20.0
+            target = (15.0 - 3.0 * i / 39, 0.0)
+            box = _shrunk(_box(CAMERA, target, telem), 3.5)
+            est = estimator.update(Result(box), FRAME, telem, t)
+        assert est is not None
+        ranges[cue] = est.range_m
+    # the same 12 m target: the feet read it 0.2 m beyond, the centre at it
+    assert ranges["feet"] - 12.0 > 0.15
+    assert ranges["centre"] == pytest.approx(12.0, abs=0.05)
+    assert estimator.centre_height_m == pytest.approx(0.85, abs=0.1)
+
+
+def test_the_centre_height_is_kept_across_a_restart_and_forgotten_on_reset() -> None:
+    estimator = TargetEstimator(CAMERA, EstimatorConfig(stale_after_s=0.5))
+    telem = _telemetry()
+    assert estimator.update(Result(_box(CAMERA, (12.0, 0.0), telem, height_m=1.2)), FRAME,
+                            telem, 0.0)  # fmt: skip
+    learned = estimator.centre_height_m
+    assert learned == pytest.approx(0.6, abs=0.08)
+    # after a gap the filter restarts on the same target: a shrunk box still reads true
+    box = _shrunk(_box(CAMERA, (18.0, 1.0), telem, height_m=1.2), 2.0)
+    est = estimator.update(Result(box), FRAME, telem, 2.0)
+    assert est is not None and est.range_source == "centre"
+    assert estimator.centre_height_m == learned
+    assert est.range_m == pytest.approx(math.hypot(18.0, 1.0), rel=0.01)
+    estimator.reset()
+    assert estimator.centre_height_m is None
+    est = estimator.update(Result(_box(CAMERA, (18.0, 1.0), telem)), FRAME, telem, 3.0)
+    assert est is not None and estimator.centre_height_m == pytest.approx(0.85, abs=0.1)
+
+
+def test_a_box_cut_at_the_top_ranges_from_the_feet() -> None:
+    telem = _telemetry()
+    estimator = TargetEstimator(CAMERA, EstimatorConfig(max_box_scale_ratio=10.0))
+    assert estimator.update(Result(_box(CAMERA, (15.0, 0.0), telem)), FRAME, telem, 0.0)
+    x, y, w, h = _box(CAMERA, (15.5, 0.0), telem)
+    cut = (x, 0.0, w, y + h)  # the head above the image: the centre is not the target's
+    est = estimator.update(Result(cut), FRAME, telem, 0.05)
+    assert est is not None and est.range_source == "ground"
+    assert est.range_m == pytest.approx(15.5, rel=0.02)
 
 
 def test_box_fallback_near_the_horizon() -> None:

@@ -69,9 +69,38 @@ def test_range_matches_the_world(name: str) -> None:
             assert est is not None
             true_range = math.hypot(state.position_ned_m[0] - pose.north_m,
                                     state.position_ned_m[1] - pose.east_m)  # fmt: skip
-            assert est.range_source == "ground"
+            assert est.range_source == "centre"
             assert est.range_m == pytest.approx(true_range, rel=0.02), (t, distance)
             assert abs(est.bearing_body_deg) < 3.0
+            checked += 1
+    assert checked >= 20
+
+
+@pytest.mark.parametrize("name", ["walking_person", "crossing_lookalikes"])
+def test_a_centre_height_learned_at_one_range_holds_at_others(name: str) -> None:
+    camera = _camera(name)
+    size = (camera.width_px, camera.height_px)
+    state = camera.world.target_state(2.0)
+    heading = math.atan2(state.velocity_ned_m_s[1], state.velocity_ned_m_s[0])
+    pose, telem = _behind(state.position_ned_m, heading, 15.0, 9.5)
+    truth = camera.truth(pose, 2.0)
+    assert truth.box_xywh_px is not None
+    estimator = TargetEstimator(camera.camera, EstimatorConfig(stale_after_s=0.01))
+    assert estimator.update(Result(truth.box_xywh_px), size, telem, 2.0) is not None
+    assert estimator.centre_height_m is not None
+    checked = 0
+    for i, t in enumerate(np.linspace(4.0, 40.0, 13)):
+        state = camera.world.target_state(float(t))
+        heading = math.atan2(state.velocity_ned_m_s[1], state.velocity_ned_m_s[0])
+        for distance, offset, height in ((9.0, 0.3, 8.0), (12.0, 0.0, 9.5), (18.0, -0.4, 11.0)):
+            pose, telem = _behind(state.position_ned_m, heading, distance, height, offset)
+            truth = camera.truth(pose, float(t))
+            if truth.box_xywh_px is None or truth.visible_fraction < 0.95:
+                continue
+            t_s = float(t) + 0.1 * (i * 3 + distance)  # each a restart (stale), same target
+            est = estimator.update(Result(truth.box_xywh_px), size, telem, t_s)
+            assert est is not None and est.range_source == "centre"
+            assert est.range_m == pytest.approx(distance, rel=0.03), (t, distance)
             checked += 1
     assert checked >= 20
 
