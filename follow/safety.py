@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections import deque
 
 from follow.actions import (
     Action,
@@ -48,6 +49,23 @@ __all__ = ["SafetySupervisor"]
 log = logging.getLogger(__name__)
 
 _ENGAGED = (FollowState.FOLLOWING, FollowState.LOST)
+_ESTIMATE_HISTORY = 90  # estimates kept while following (3 s at 30 Hz): regain references
+
+
+def _fitted_velocity(estimates: deque[TargetEstimate]) -> tuple[float, float] | None:
+    """Least-squares velocity (north, east m/s) of the estimates' positions over time."""
+    t = [e.t_s for e in estimates]
+    mean_t = sum(t) / len(t)
+    spread = sum((x - mean_t) ** 2 for x in t)
+    if spread <= 0.0:
+        return None
+    mean_n = sum(e.target_north_m for e in estimates) / len(t)
+    mean_e = sum(e.target_east_m for e in estimates) / len(t)
+    vel_n = sum((e.t_s - mean_t) * (e.target_north_m - mean_n) for e in estimates) / spread
+    vel_e = sum((e.t_s - mean_t) * (e.target_east_m - mean_e) for e in estimates) / spread
+    if not (math.isfinite(vel_n) and math.isfinite(vel_e)):
+        return None
+    return vel_n, vel_e
 
 
 class SafetySupervisor:
@@ -66,6 +84,12 @@ class SafetySupervisor:
         self._estimate: TargetEstimate | None = None
         self._estimate_s = -math.inf
         self._lost_s = math.nan  # when the current loss began
+        self._lost_estimate: TargetEstimate | None = None  # the regain's reference
+        self._following_estimates: deque[TargetEstimate] = deque(maxlen=_ESTIMATE_HISTORY)
+        self._lost_last_t_s = math.nan  # the time of the last estimate before the loss
+        self._regain_refused = False  # a refused regain was recorded for this loss
+        # The estimates since the loss, of the current run of confident frames.
+        self._candidate: deque[TargetEstimate] = deque(maxlen=_ESTIMATE_HISTORY)
         self._abort_pending = False
         self._offboard_active = False  # we stream setpoints and own OFFBOARD
         self._offboard_seen = False
@@ -130,6 +154,7 @@ class SafetySupervisor:
             return Decision(False, "disengage before selecting a new target")
         self._confident = 0
         self._estimate = None
+        self._following_estimates.clear()
         self._abort_pending = False
         self._to(FollowState.TRACKING, now_s, "target selected")
         return Decision(True, "target selected")
@@ -173,6 +198,7 @@ class SafetySupervisor:
         self._mode_command_s = now_s
         self._abort_pending = False
         self._lost_s = math.nan
+        self._following_estimates.clear()
         self._last_output = VelocityCommand.zero()
         self._last_filter_s = math.nan
         self._to(FollowState.FOLLOWING, now_s, "engaged by the operator")
@@ -227,6 +253,8 @@ class SafetySupervisor:
             and result.score >= self.config.confirm_min_score
         )
         self._confident = self._confident + 1 if ok else 0
+        if not ok:
+            self._candidate.clear()  # a new run of confident frames may be something else
         if self.state == FollowState.FOLLOWING and (result is None or result.lost):
             return self._lose(now_s, "target lost by the tracker")
         if self.state == FollowState.LOST:
@@ -238,6 +266,10 @@ class SafetySupervisor:
         if estimate is None or not estimate.valid or not math.isfinite(estimate.range_m):
             return []
         self._estimate, self._estimate_s = estimate, now_s
+        if self.state == FollowState.FOLLOWING:
+            self._following_estimates.append(estimate)
+        elif self.state == FollowState.LOST and estimate.t_s > self._lost_last_t_s:
+            self._candidate.append(estimate)
         if self.state in _ENGAGED:
             breach = self._target_breach(estimate)
             if breach is not None:
@@ -392,12 +424,100 @@ class SafetySupervisor:
         fresh = now_s - self._estimate_s <= c.estimate_timeout_s
         frames = now_s - self._frame_s <= c.camera_stall_s
         if self._confident >= c.confirm_frames and fresh and frames:
+            miss = self._regain_miss(self._estimate) or self._regain_velocity_miss()
+            if miss is not None:
+                if not self._regain_refused:
+                    self._regain_refused = True
+                    self._record(now_s, f"regain refused: {miss}")
+                return []
+            if not self._regain_watched():
+                return []
             self._lost_s = math.nan
             self._to(FollowState.FOLLOWING, now_s, "target regained")
         return []
 
+    def _regain_watched(self) -> bool:
+        """Whether the candidate was seen for ``regain_observe_s`` since the loss (always,
+        when the lost target's position or the check is not known)."""
+        c = self.config
+        if c.regain_observe_s <= 0.0 or not self._checkable(self._lost_estimate):
+            return True
+        cand = self._candidate
+        return len(cand) >= 3 and cand[-1].t_s - cand[0].t_s >= c.regain_observe_s
+
+    def _regain_velocity_miss(self) -> str | None:
+        """Why the candidate's velocity (fitted over the estimates since the loss) is not
+        the lost target's, or None (also while too little of it was seen)."""
+        c = self.config
+        lost, cand = self._lost_estimate, self._candidate
+        if c.regain_observe_s <= 0.0 or not self._checkable(lost) or len(cand) < 3:
+            return None
+        assert lost is not None
+        if cand[-1].t_s - cand[0].t_s < c.regain_observe_s:
+            return None
+        fitted = _fitted_velocity(cand)
+        if fitted is None:
+            return None
+        ref_n, ref_e = lost.target_vel_north_m_s, lost.target_vel_east_m_s
+        change = math.hypot(fitted[0] - ref_n, fitted[1] - ref_e)
+        allowed = max(c.regain_velocity_miss_m_s,
+                      c.regain_velocity_miss_frac * math.hypot(ref_n, ref_e))  # fmt: skip
+        if change <= allowed:
+            return None
+        return (
+            f"the target seen moves at ({fitted[0]:.1f}, {fitted[1]:.1f}) m/s north, east; "
+            f"the lost one at ({ref_n:.1f}, {ref_e:.1f}): {change:.1f} m/s apart (at most "
+            f"{allowed:.1f})"
+        )
+
+    @staticmethod
+    def _checkable(estimate: TargetEstimate | None) -> bool:
+        return estimate is not None and all(
+            math.isfinite(v)
+            for v in (estimate.target_north_m, estimate.target_east_m, estimate.t_s)
+        )
+
+    def _regain_reference(self) -> TargetEstimate | None:
+        """The estimate a regain is predicted from: the newest one followed at least
+        ``regain_lookback_s`` before the last (the oldest kept, when none is)."""
+        history = self._following_estimates
+        if not history:
+            return self._estimate
+        cutoff_s = history[-1].t_s - self.config.regain_lookback_s
+        older = [e for e in history if e.t_s <= cutoff_s]
+        return older[-1] if older else history[0]
+
+    def _regain_miss(self, estimate: TargetEstimate | None) -> str | None:
+        """Why ``estimate`` is not the target lost (too far from where it was heading), or
+        None. A lost target whose position is unknown is not checked."""
+        c = self.config
+        lost = self._lost_estimate
+        if estimate is None or lost is None or estimate.t_s <= self._lost_last_t_s:
+            return None  # no estimate since the loss: nothing new to judge
+        values = (lost.target_north_m, lost.target_east_m, estimate.target_north_m,
+                  estimate.target_east_m, lost.t_s, estimate.t_s)  # fmt: skip
+        if not all(math.isfinite(v) for v in values):
+            return None
+        dt_s = max(estimate.t_s - lost.t_s, 0.0)
+        pred_n = lost.target_north_m + lost.target_vel_north_m_s * dt_s
+        pred_e = lost.target_east_m + lost.target_vel_east_m_s * dt_s
+        miss_m = math.hypot(estimate.target_north_m - pred_n, estimate.target_east_m - pred_e)
+        base_m = max(c.regain_miss_m, c.regain_miss_range_frac * lost.range_m)
+        allowed_m = base_m + c.regain_miss_growth_m_s * dt_s
+        if miss_m <= allowed_m:
+            return None
+        return (
+            f"the target seen is {miss_m:.1f} m from where the lost one was heading "
+            f"(at most {allowed_m:.1f} m after {dt_s:.1f} s)"
+        )
+
     def _lose(self, now_s: float, reason: str) -> list[Action]:
         self._lost_s = now_s
+        self._lost_estimate = self._regain_reference()
+        last = self._following_estimates[-1] if self._following_estimates else self._estimate
+        self._lost_last_t_s = last.t_s if last is not None else math.nan
+        self._regain_refused = False
+        self._candidate.clear()
         self._confident = 0
         self._to(FollowState.LOST, now_s, reason)
         return [SendZero(reason)]

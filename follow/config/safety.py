@@ -73,6 +73,59 @@ class SafetyConfig(Section):
     lost_hold_s: float = Field(
         default=3.0, gt=0.0, le=120.0, description="LOST for this long: HOLD (s)."
     )
+    regain_miss_m: float = Field(
+        default=3.0,
+        gt=0.0,
+        le=1000.0,
+        description="A target regained in LOST must lie within this of where the lost one "
+        "was heading (its position moved on at its velocity, from regain_lookback_s before "
+        "its last estimate), plus the two terms below; farther, it is something else and "
+        "the app stays LOST (m).",
+    )
+    regain_miss_range_frac: float = Field(
+        default=0.15,
+        ge=0.0,
+        le=2.0,
+        description="The regain radius is at least this share of the range at the loss "
+        "(the estimate's own noise grows with range).",
+    )
+    regain_miss_growth_m_s: float = Field(
+        default=3.0,
+        ge=0.0,
+        le=100.0,
+        description="The regain radius grows by this per second since the reference "
+        "estimate: how much the target may have changed its velocity (m/s).",
+    )
+    regain_lookback_s: float = Field(
+        default=0.5,
+        ge=0.0,
+        le=5.0,
+        description="The prediction starts from the estimate this long before the last one "
+        "of the loss: a tracker's last boxes before it loses a target (occluded, drifting) "
+        "are its worst (s).",
+    )
+    regain_observe_s: float = Field(
+        default=0.7,
+        ge=0.0,
+        le=5.0,
+        description="A target regained in LOST is watched this long (no motion) before it "
+        "is followed, and its velocity over that time must match the lost one's; 0: "
+        "position only (s).",
+    )
+    regain_velocity_miss_m_s: float = Field(
+        default=1.5,
+        gt=0.0,
+        le=100.0,
+        description="The regained target's velocity may differ from the lost one's by this "
+        "much, or by regain_velocity_miss_frac of its speed if that is more (m/s).",
+    )
+    regain_velocity_miss_frac: float = Field(
+        default=0.5,
+        ge=0.0,
+        le=5.0,
+        description="The velocity difference allowed at a regain as a share of the lost "
+        "target's speed (a fast target turns by more m/s).",
+    )
     lost_action: Literal["none", "land", "rtl"] = Field(
         default="none",
         description="After lost_abort_s without the target: land, return, or stay held.",

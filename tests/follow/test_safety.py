@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import pytest
@@ -71,7 +72,20 @@ class Driver:
         self.telemetry_on = True
         self.telemetry = _telemetry()
         self.range_m = 8.0
+        # Where the target is (north, east) at a time, and its velocity; None: unknown.
+        self.target_at: Callable[[float], tuple[float, float]] | None = None
+        self.target_vel = (0.0, 0.0)
         self.actions: list[object] = []
+
+    def estimate(self) -> TargetEstimate:
+        """The estimate of this tick (a known target's position when there is one)."""
+        est = _estimate(self.range_m)
+        if self.target_at is None:
+            return est
+        n, e = self.target_at(self.t)
+        return replace(est, t_s=self.t, target_north_m=n, target_east_m=e,
+                       target_vel_north_m_s=self.target_vel[0],
+                       target_vel_east_m_s=self.target_vel[1])  # fmt: skip
 
     def step(self, n: int = 1) -> list[object]:
         out: list[object] = []
@@ -87,7 +101,7 @@ class Driver:
                 result = Result() if self.visible else Result(score=0.0, lost=True)
                 out += self.sup.on_track(result, self.t)
                 if self.visible:
-                    out += self.sup.on_estimate(_estimate(self.range_m), self.t)
+                    out += self.sup.on_estimate(self.estimate(), self.t)
             out += self.sup.tick(self.t)
         self.actions += out
         return out
@@ -188,6 +202,136 @@ def test_regained_before_the_hold() -> None:
     d.visible = True
     d.run_until(FollowState.FOLLOWING, 1.0)
     assert d.sup.transitions[-1].reason == "target regained"
+
+
+def _walker(d: Driver) -> None:
+    """A target 8 m north of home walking north at 1.5 m/s."""
+    d.target_vel = (1.5, 0.0)
+    d.target_at = lambda t: (8.0 + 1.5 * t, 0.0)
+
+
+def test_a_target_seen_elsewhere_after_a_loss_is_not_regained() -> None:
+    d = Driver()
+    _walker(d)
+    d.follow()
+    d.visible = False
+    d.step(20)  # 1 s lost: the walker should be 1.5 m further north
+    assert d.sup.state == FollowState.LOST
+    lost_at = d.t
+    d.target_at = lambda t: (8.0 + 1.5 * t, 16.0)  # a lookalike 16 m to the side
+    d.visible = True
+    d.run_until(FollowState.HOLD, 3.0)
+    assert d.t - lost_at == pytest.approx(d.sup.config.lost_hold_s - 1.0, abs=2 * DT)
+    states = [tr.to_state for tr in d.sup.transitions]
+    assert states[-3:] == [FollowState.LOST, FollowState.LOST, FollowState.HOLD]
+    refused = d.sup.transitions[-2].reason
+    assert refused.startswith("regain refused: the target seen is 16.0 m from where")
+    assert [tr.reason for tr in d.sup.transitions].count(refused) == 1  # recorded once
+
+
+def test_a_target_seen_where_it_was_heading_is_regained() -> None:
+    d = Driver()
+    _walker(d)
+    d.follow()
+    d.visible = False
+    d.step(40)  # 2 s lost
+    d.target_at = lambda t: (8.0 + 1.5 * t - 3.0, 4.0)  # it slowed and turned: 5 m off
+    d.visible = True
+    d.run_until(FollowState.FOLLOWING, 1.0)
+    assert d.sup.transitions[-1].reason == "target regained"
+
+
+def test_the_regain_radius_grows_with_the_range_and_the_loss() -> None:
+    # 3 m, or 15 % of the range, + 3 m/s since the reference (the engage, 0.05 s before
+    # the loss): 0.5 s lost, then confirm_frames confident frames, judged on the estimate
+    # 0.7 s after the reference.
+    for range_m, regained in ((8.0, False), (40.0, True)):  # 5.1 m and 8.1 m
+        d = Driver(SafetyConfig(regain_observe_s=0.0))
+        d.range_m = range_m
+        _walker(d)
+        d.follow()
+        d.visible = False
+        d.step(10)
+        d.target_at = lambda t: (8.0 + 1.5 * t, 6.5)
+        d.visible = True
+        d.step(d.sup.config.confirm_frames)
+        assert (d.sup.state == FollowState.FOLLOWING) is regained, (range_m, d.sup.state)
+    d_refused = Driver(SafetyConfig(regain_observe_s=0.0))
+    _walker(d_refused)
+    d_refused.follow()
+    d_refused.visible = False
+    d_refused.step(10)
+    d_refused.target_at = lambda t: (8.0 + 1.5 * t, 6.5)
+    d_refused.visible = True
+    d_refused.run_until(FollowState.FOLLOWING, 2.0)  # the radius reaches 6.5 m: regained
+    refused = [tr.reason for tr in d_refused.sup.transitions if "refused" in tr.reason]
+    assert refused == [
+        "regain refused: the target seen is 6.5 m from where the lost one was heading "
+        "(at most 5.1 m after 0.7 s)"
+    ]
+    # regained at the first estimate 3.5 m / 3 m/s after the reference (t = 0.3 s)
+    assert d_refused.t == pytest.approx(0.3 + 3.5 / 3.0, abs=DT)
+
+
+@pytest.mark.parametrize(("lookback_s", "regained"), [(0.5, True), (0.0, False)])
+def test_a_regain_is_predicted_from_before_the_boxes_went_bad(
+    lookback_s: float, regained: bool
+) -> None:
+    # A 6 m/s target whose box stalls for its last 0.5 s before the loss (an occluded
+    # box's centre stops moving, and the estimate's velocity with it).
+    d = Driver(SafetyConfig(regain_lookback_s=lookback_s, regain_observe_s=0.0))
+    d.range_m = 15.0
+    d.target_vel = (6.0, 0.0)
+    d.target_at = lambda t: (8.0 + 6.0 * t, 0.0)
+    d.follow()
+    d.step(20)
+    stalled_n = 8.0 + 6.0 * d.t
+    d.target_at, d.target_vel = (lambda t: (stalled_n, 0.0)), (0.0, 0.0)
+    d.step(10)
+    d.visible = False
+    d.step(20)
+    assert d.sup.state == FollowState.LOST
+    d.target_at, d.target_vel = (lambda t: (8.0 + 6.0 * t, 0.0)), (6.0, 0.0)
+    d.visible = True
+    d.step(d.sup.config.confirm_frames + 1)
+    assert (d.sup.state == FollowState.FOLLOWING) is regained
+
+
+def test_a_regained_target_is_watched_before_it_is_followed() -> None:
+    d = Driver()
+    _walker(d)
+    d.follow()
+    d.visible = False
+    d.step(10)
+    d.visible = True
+    back_at = d.t
+    waited = d.run_until(FollowState.FOLLOWING, 2.0)
+    # no motion while it is watched: LOST until regain_observe_s of estimates were seen
+    assert waited >= d.sup.config.regain_observe_s
+    assert waited <= d.sup.config.regain_observe_s + 3 * DT
+    assert d.sup.transitions[-1].reason == "target regained"
+    assert not any("refused" in tr.reason for tr in d.sup.transitions if tr.t_s >= back_at)
+
+
+def test_a_lookalike_walking_another_way_is_not_regained() -> None:
+    # The walker goes north at 1.5 m/s; where it should be, a lookalike crosses east.
+    d = Driver()
+    _walker(d)
+    d.follow()
+    d.visible = False
+    d.step(4)
+    lost_at = d.t
+    d.target_vel = (0.0, 1.4)
+    d.target_at = lambda t: (8.0 + 1.5 * lost_at, 1.4 * (t - lost_at))
+    d.visible = True
+    d.run_until(FollowState.HOLD, 3.5)
+    states = [tr.to_state for tr in d.sup.transitions]
+    assert FollowState.FOLLOWING not in states[states.index(FollowState.LOST) :]
+    refused = [tr.reason for tr in d.sup.transitions if "refused" in tr.reason]
+    assert refused == [
+        "regain refused: the target seen moves at (0.0, 1.4) m/s north, east; the lost one "
+        "at (1.5, 0.0): 2.1 m/s apart (at most 1.5)"
+    ]
 
 
 @pytest.mark.parametrize(("action", "kind"), [("land", Land), ("rtl", ReturnToLaunch)])
