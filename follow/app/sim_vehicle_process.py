@@ -40,6 +40,9 @@ class SimVehicleProcess:
             "--scenario", str(scenario),
             "--api-port", str(api_port),
             "--gcs-port", str(gcs_port or 0),
+            # Killed, this process leaves no orphan: the vehicle flies on 30 s (its
+            # offboard-loss failsafe acts, as a real autopilot's does), then stops.
+            "--exit-with-parent", str(os.getpid()),
         ]  # fmt: skip
         if setpoint_log is not None:
             self.args += ["--setpoint-log", str(setpoint_log)]

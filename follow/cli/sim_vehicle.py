@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import signal
 import sys
 import threading
@@ -60,6 +61,22 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--duration-s", type=float, default=None, help="stop by itself after this many seconds"
+    )
+    p.add_argument(
+        "--exit-with-parent",
+        type=int,
+        default=None,
+        metavar="PID",
+        help="stop --orphan-grace-s after the process PID (the parent that started this "
+        "one) is gone, however it ended",
+    )
+    p.add_argument(
+        "--orphan-grace-s",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="with --exit-with-parent: how long to fly on without the parent, as an "
+        "autopilot outlives a killed companion and its failsafe acts (default 30)",
     )
     p.add_argument(
         "--setpoint-log",
@@ -170,20 +187,38 @@ def _run(args: argparse.Namespace) -> int:
             print(f"follow sim-vehicle: {exc}", file=sys.stderr)
             return 1
         for line in vehicle.describe_links():
-            print(f"sim-vehicle: sending MAVLink on link {line}", flush=True)
-        print(
+            _say(f"sim-vehicle: sending MAVLink on link {line}")
+        _say(
             f"sim-vehicle: connect MAVSDK with udpin://{args.host}:{args.api_port}; "
-            "Ctrl-C or SIGTERM stops",
-            flush=True,
+            "Ctrl-C or SIGTERM stops"
         )
         deadline = None if args.duration_s is None else time.monotonic() + args.duration_s
+        orphaned_at: float | None = None
         while not stop.is_set():
-            if deadline is not None and time.monotonic() >= deadline:
+            now = time.monotonic()
+            if deadline is not None and now >= deadline:
+                break
+            gone = args.exit_with_parent is not None and os.getppid() != args.exit_with_parent
+            if gone and orphaned_at is None:
+                orphaned_at = now
+                _say(
+                    f"sim-vehicle: parent process {args.exit_with_parent} is gone: stopping "
+                    f"in {args.orphan_grace_s:g} s"
+                )
+            if orphaned_at is not None and now - orphaned_at >= args.orphan_grace_s:
                 break
             stop.wait(0.2)
     finally:
         vehicle.stop()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    print("sim-vehicle: stopped", flush=True)
+    _say("sim-vehicle: stopped")
     return 0
+
+
+def _say(line: str) -> None:
+    """Print a status line; a closed stdout (the reader died) must not stop the vehicle."""
+    try:
+        print(line, flush=True)
+    except OSError:  # BrokenPipeError and friends: go on without the console
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - lives as long as the process

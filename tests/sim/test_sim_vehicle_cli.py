@@ -138,6 +138,49 @@ def test_sigint_stops_cleanly(process_factory: list[VehicleProcess]) -> None:
     assert vp.stop(signal.SIGINT) == 0
 
 
+_ORPHAN_PARENT = """
+import os, subprocess, sys
+child = subprocess.Popen(
+    [sys.executable, "-m", "follow", "sim-vehicle", "--api-port", sys.argv[1],
+     "--gcs-port", "0", "--exit-with-parent", str(os.getpid()), "--orphan-grace-s", "2"],
+    stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+)  # (an inherited stderr would hold the test's pipe open until the child ends)
+for line in child.stdout:
+    if "connect MAVSDK" in line:
+        break
+print(child.pid, flush=True)
+os._exit(0)  # as if killed: no clean-up reaches the child
+"""
+
+
+def _running(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, IndexError):
+        return False
+    return state not in ("Z", "X")
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_a_vehicle_whose_parent_dies_stops_by_itself() -> None:
+    env = dict(os.environ, PYTHONPATH=str(REPO_ROOT))
+    parent = subprocess.run(
+        [sys.executable, "-c", _ORPHAN_PARENT, str(free_udp_port())],
+        cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    child_pid = int(parent.stdout.split()[-1])
+    try:
+        time.sleep(1.0)  # within the grace it flies on (an autopilot outlives its companion)
+        assert _running(child_pid), "the sim vehicle stopped before its grace ran out"
+        deadline = time.monotonic() + 15.0
+        while _running(child_pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not _running(child_pid), "the sim vehicle outlived its parent's grace"
+    finally:
+        if _running(child_pid):
+            os.kill(child_pid, signal.SIGKILL)
+
+
 def test_bad_arguments_exit_2_and_name_the_problem(tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: x\nvehicle:\n  takeoff_alt_m: -3\n")
