@@ -14,20 +14,23 @@ def _wall_minus_monotonic_s() -> float:
     return time.time() - time.monotonic()
 
 
-def _late_read(link: MavlinkUdpLink) -> tuple[float, float, list]:
-    """Send one heartbeat, read it 0.3 s later: (sent, read, messages)."""
+def _late_read(link: MavlinkUdpLink) -> tuple[float, float, float, list]:
+    """Send one heartbeat, read it 0.3 s later: (before the send, after it, read,
+    messages). On loopback the datagram arrives during or just after the send call, so
+    its arrival is bracketed by the send however long a loaded machine stalls before it."""
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         encoder = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
         msg = mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)
-        t_sent = time.monotonic()
+        t_before = time.monotonic()
         sender.sendto(msg.pack(encoder), ("127.0.0.1", link.local_port))
+        t_after = time.monotonic()
         time.sleep(0.3)  # the reader is late
         deadline = time.monotonic() + 2.0
         received: list = []
         while not received and time.monotonic() < deadline:
             received = link.receive()
-        return t_sent, time.monotonic(), received
+        return t_before, t_after, time.monotonic(), received
     finally:
         sender.close()
 
@@ -39,12 +42,12 @@ def test_arrival_time_is_when_the_datagram_arrived_not_when_it_was_read() -> Non
     try:
         for _attempt in range(3):
             offset_before = _wall_minus_monotonic_s()
-            t_sent, t_read, received = _late_read(link)
+            t_before, t_after, t_read, received = _late_read(link)
             if abs(_wall_minus_monotonic_s() - offset_before) < 0.005:
                 break
         assert [m.get_type() for m in received] == ["HEARTBEAT"]
         arrival = received[0].arrival_monotonic_s
-        assert t_sent - 0.01 <= arrival < t_sent + 0.1
+        assert t_before - 0.01 <= arrival < t_after + 0.1
         assert t_read - arrival > 0.2
     finally:
         link.close()
