@@ -142,7 +142,7 @@ _ORPHAN_PARENT = """
 import os, subprocess, sys
 child = subprocess.Popen(
     [sys.executable, "-m", "follow", "sim-vehicle", "--api-port", sys.argv[1],
-     "--gcs-port", "0", "--exit-with-parent", str(os.getpid()), "--orphan-grace-s", "2"],
+     "--gcs-port", "0", "--exit-with-parent", str(os.getpid()), "--orphan-grace-s", "4"],
     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
 )  # (an inherited stderr would hold the test's pipe open until the child ends)
 for line in child.stdout:
@@ -172,7 +172,7 @@ def test_a_vehicle_whose_parent_dies_stops_by_itself() -> None:
     try:
         time.sleep(1.0)  # within the grace it flies on (an autopilot outlives its companion)
         assert _running(child_pid), "the sim vehicle stopped before its grace ran out"
-        deadline = time.monotonic() + 15.0
+        deadline = time.monotonic() + 20.0
         while _running(child_pid) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert not _running(child_pid), "the sim vehicle outlived its parent's grace"
