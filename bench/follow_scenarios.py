@@ -46,13 +46,14 @@ SCENARIO_OVERRIDES: dict[str, tuple[str, ...]] = {
         "controller.follow_distance_m=20", "controller.follow_height_m=16.8",
         "safety.max_horizontal_speed_m_s=16", "controller.forward.max_speed_m_s=15",
         "controller.right_max_speed_m_s=10", "sim.vehicle_params={MPC_XY_VEL_MAX: 16}",
-        *_FAST,
+        "estimator.target_depth_m=1.75", "estimator.target_width_m=0.6", *_FAST,
     ),
     "car_road": (  # farther and higher: the car stays in view around the corners
         "controller.follow_distance_m=25", "controller.follow_height_m=17.5",
         "safety.max_horizontal_speed_m_s=20", "controller.forward.max_speed_m_s=20",
         "controller.right_max_speed_m_s=12", "safety.geofence_radius_m=600",
-        "sim.vehicle_params={MPC_XY_VEL_MAX: 20}", *_FAST,
+        "sim.vehicle_params={MPC_XY_VEL_MAX: 20}", "estimator.target_depth_m=4.4",
+        "estimator.target_width_m=1.8", "estimator.target_height_m=1.5", *_FAST,
     ),
 }  # fmt: skip
 

@@ -10,7 +10,8 @@ Per accepted box:
    horizontal bearing from the vehicle's heading from the centre's NED ray.
 2. Range, from the feet: the ray through the box's bottom centre meets the flat ground
    (``CameraModel.ground_point``); that is the near edge of the footprint, so the point
-   moves half ``target_width_m`` further along the ray to the target's centre.
+   moves half ``target_depth_m`` (default ``target_width_m``) further along the ray to the
+   target's centre.
    Range, from the centre (``range_cue: centre``, the default): on the target's first box
    with a feet range, the height above the ground at which the box centre's ray passes
    the target is learned (``centre_height_m``); from then on the centre's ray meets the
@@ -204,10 +205,11 @@ class TargetEstimator:
         if point is None:
             return None
         # The box bottom is the near edge of the footprint: the target's centre lies
-        # about half its width further along the ray.
+        # about half its depth further along the ray.
         horiz = math.hypot(float(ray[0]), float(ray[1]))
+        depth_m = cfg.target_depth_m if cfg.target_depth_m is not None else cfg.target_width_m
         if horiz > 1e-9:
-            push = cfg.target_width_m / 2.0 / horiz
+            push = depth_m / 2.0 / horiz
             point = point + push * np.array([ray[0], ray[1], 0.0])
         if math.hypot(point[0] - pose.north_m, point[1] - pose.east_m) > cfg.max_ground_range_m:
             return None

@@ -33,6 +33,14 @@ class EstimatorConfig(Section):
     target_width_m: float = Field(
         default=0.5, gt=0.05, le=20.0, description="Prior target width for the box-size range (m)."
     )
+    target_depth_m: float | None = Field(
+        default=None,
+        gt=0.05,
+        le=50.0,
+        description="The target's extent along the line of sight (its length when followed "
+        "from behind: a car about 4.4 m): the feet are its near edge, its centre half of it "
+        "further (m); null: target_width_m.",
+    )
     min_ray_depression_deg: float = Field(
         default=4.0,
         ge=0.5,

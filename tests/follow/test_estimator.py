@@ -157,6 +157,27 @@ def test_a_box_cut_at_the_top_ranges_from_the_feet() -> None:
     assert est.range_m == pytest.approx(15.5, rel=0.02)
 
 
+def test_a_long_target_is_ranged_to_its_centre_with_its_depth() -> None:
+    # A 4.4 x 1.8 x 1.5 m car 20 m ahead, seen from behind: its box bottom is the rear
+    # bumper, 2.2 m short of its centre.
+    telem = _telemetry(height=15.0)
+    corners = np.array(
+        [[20.0 + dn, de, d] for dn in (-2.2, 2.2) for de in (-0.9, 0.9) for d in (0.0, -1.5)]
+    )
+    box = CAMERA.box_corners_px(corners, _pose(telem))
+    assert box is not None
+    ranges = {}
+    for depth in (None, 4.4):
+        for cue in ("feet", "centre"):
+            cfg = EstimatorConfig(range_cue=cue, target_depth_m=depth, target_height_m=1.5)
+            est = TargetEstimator(CAMERA, cfg).update(Result(box), FRAME, telem, 0.0)
+            assert est is not None
+            ranges[depth, cue] = est.range_m
+    assert ranges[None, "feet"] == pytest.approx(20.0 - 2.2 + 0.25, abs=0.1)  # a person's
+    assert ranges[4.4, "feet"] == pytest.approx(20.0, rel=0.01)
+    assert ranges[4.4, "centre"] == pytest.approx(20.0, rel=0.01)
+
+
 def test_box_fallback_near_the_horizon() -> None:
     camera = CameraModel(CameraIntrinsics(640, 480, 80.0), CameraMount(pitch_down_deg=0.0))
     telem = _telemetry(height=2.0)
