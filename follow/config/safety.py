@@ -186,4 +186,9 @@ class SafetyConfig(Section):
             raise ValueError("lost_abort_s: must not be shorter than lost_hold_s")
         if self.camera_stall_hold_s < self.camera_stall_s:
             raise ValueError("camera_stall_hold_s: must not be shorter than camera_stall_s")
+        if self.regain_observe_s >= self.lost_hold_s:
+            raise ValueError(
+                "regain_observe_s: must be shorter than lost_hold_s (a lost target would "
+                "be held before it could be regained)"
+            )
         return self

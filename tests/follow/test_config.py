@@ -212,6 +212,8 @@ def test_cross_section_rules() -> None:
         load_config(None, ["controller.follow_height_m=100"])
     with pytest.raises(ConfigError, match="lost_abort_s"):
         load_config(None, ["safety.lost_abort_s=1", "safety.lost_hold_s=3"])
+    with pytest.raises(ConfigError, match="regain_observe_s: must be shorter than lost_hold_s"):
+        load_config(None, ["safety.lost_hold_s=0.5"])
 
 
 def test_load_config_or_exit_exits_2(capsys: pytest.CaptureFixture[str]) -> None:

@@ -454,7 +454,9 @@ def test_invalid_telemetry_gives_zero_and_holds_at_once() -> None:
 
 
 def test_pilot_mode_while_held_cancels_lost_action() -> None:
-    d = Driver(SafetyConfig(lost_hold_s=0.5, lost_action="land", lost_abort_s=1.0))
+    config = SafetyConfig(lost_hold_s=0.5, regain_observe_s=0.3, lost_action="land",
+                          lost_abort_s=1.0)  # fmt: skip
+    d = Driver(config)
     d.follow()
     d.visible = False
     d.run_until(FollowState.HOLD, 1.0)
@@ -502,7 +504,7 @@ def test_target_too_far_gives_hold() -> None:
 
 
 def test_only_engage_leaves_hold() -> None:
-    d = Driver(SafetyConfig(lost_hold_s=0.5))
+    d = Driver(SafetyConfig(lost_hold_s=0.5, regain_observe_s=0.3))
     d.follow()
     d.visible = False
     d.run_until(FollowState.HOLD, 1.0)
