@@ -180,14 +180,18 @@ class TargetEstimator:
         _x, y, _w, h = box
         feet_visible = y + h < k.height_px - cfg.border_margin_px
         head_visible = y > cfg.border_margin_px
-        feet = self._measure_feet(box, pose) if feet_visible else None
+        feet: _Measurement | None = None
         if cfg.range_cue == "centre" and feet_visible and head_visible:
-            if self._centre_height_m is None and feet is not None:
-                self._centre_height_m = self._learn_centre_height(box, feet, pose)
+            if self._centre_height_m is None:
+                feet = self._measure_feet(box, pose)
+                if feet is not None:
+                    self._centre_height_m = self._learn_centre_height(box, feet, pose)
             if self._centre_height_m is not None:
                 centre = self._measure_centre(box, pose, self._centre_height_m)
                 if centre is not None:
                     return centre
+        if feet is None and feet_visible:
+            feet = self._measure_feet(box, pose)
         if feet is not None:
             return feet
         return self._measure_from_size(box, pose, use_height=feet_visible and head_visible)
@@ -195,25 +199,12 @@ class TargetEstimator:
     def _measure_feet(
         self, box: tuple[float, float, float, float], pose: Pose
     ) -> _Measurement | None:
-        cfg = self.config
-        x, y, w, h = box
-        u_c, v_feet = x + w / 2.0, y + h
-        ray = self.camera.pixel_ray_ned(u_c, v_feet, pose)
-        if _depression_deg(ray) < cfg.min_ray_depression_deg:
-            return None
-        point = self.camera.ground_point(u_c, v_feet, pose, cfg.ground_down_m)
-        if point is None:
-            return None
         # The box bottom is the near edge of the footprint: the target's centre lies
         # about half its depth further along the ray.
-        horiz = math.hypot(float(ray[0]), float(ray[1]))
+        cfg = self.config
+        x, y, w, h = box
         depth_m = cfg.target_depth_m if cfg.target_depth_m is not None else cfg.target_width_m
-        if horiz > 1e-9:
-            push = depth_m / 2.0 / horiz
-            point = point + push * np.array([ray[0], ray[1], 0.0])
-        if math.hypot(point[0] - pose.north_m, point[1] - pose.east_m) > cfg.max_ground_range_m:
-            return None
-        return _Measurement(float(point[0]), float(point[1]), "ground")
+        return self._cast(x + w / 2.0, y + h, pose, cfg.ground_down_m, depth_m / 2.0, "ground")
 
     def _learn_centre_height(
         self, box: tuple[float, float, float, float], feet: _Measurement, pose: Pose
@@ -249,15 +240,30 @@ class TargetEstimator:
     ) -> _Measurement | None:
         cfg = self.config
         x, y, w, h = box
-        u_c, v_c = x + w / 2.0, y + h / 2.0
-        if _depression_deg(self.camera.pixel_ray_ned(u_c, v_c, pose)) < cfg.min_ray_depression_deg:
+        plane_down_m = cfg.ground_down_m - centre_height_m
+        return self._cast(x + w / 2.0, y + h / 2.0, pose, plane_down_m, 0.0, "centre")
+
+    def _cast(
+        self, u_px: float, v_px: float, pose: Pose, plane_down_m: float, push_m: float,
+        source: str,
+    ) -> _Measurement | None:  # fmt: skip
+        """Where the pixel's ray meets the plane ``down = plane_down_m``, moved ``push_m``
+        further along the ray's horizontal direction; None for a ray within
+        ``min_ray_depression_deg`` of the horizon, missing the plane, or landing beyond
+        ``max_ground_range_m``."""
+        cfg = self.config
+        ray = self.camera.pixel_ray_ned(u_px, v_px, pose)
+        if _depression_deg(ray) < cfg.min_ray_depression_deg:
             return None
-        point = self.camera.ground_point(u_c, v_c, pose, cfg.ground_down_m - centre_height_m)
+        point = self.camera.ground_point(u_px, v_px, pose, plane_down_m)
         if point is None:
             return None
+        horiz = math.hypot(float(ray[0]), float(ray[1]))
+        if push_m > 0.0 and horiz > 1e-9:
+            point = point + push_m / horiz * np.array([ray[0], ray[1], 0.0])
         if math.hypot(point[0] - pose.north_m, point[1] - pose.east_m) > cfg.max_ground_range_m:
             return None
-        return _Measurement(float(point[0]), float(point[1]), "centre")
+        return _Measurement(float(point[0]), float(point[1]), source)
 
     def _measure_from_size(
         self, box: tuple[float, float, float, float], pose: Pose, use_height: bool
