@@ -204,18 +204,21 @@ def test_regained_before_the_hold() -> None:
     assert d.sup.transitions[-1].reason == "target regained"
 
 
-def _walker(d: Driver) -> None:
-    """A target 8 m north of home walking north at 1.5 m/s."""
+def _walker_lost(steps: int, config: SafetyConfig | None = None, range_m: float = 8.0) -> Driver:
+    """Follow a target 8 m north of home walking north at 1.5 m/s, then lose it for
+    ``steps`` ticks."""
+    d = Driver(config)
+    d.range_m = range_m
     d.target_vel = (1.5, 0.0)
     d.target_at = lambda t: (8.0 + 1.5 * t, 0.0)
+    d.follow()
+    d.visible = False
+    d.step(steps)
+    return d
 
 
 def test_a_target_seen_elsewhere_after_a_loss_is_not_regained() -> None:
-    d = Driver()
-    _walker(d)
-    d.follow()
-    d.visible = False
-    d.step(20)  # 1 s lost: the walker should be 1.5 m further north
+    d = _walker_lost(20)  # 1 s lost: the walker should be 1.5 m further north
     assert d.sup.state == FollowState.LOST
     lost_at = d.t
     d.target_at = lambda t: (8.0 + 1.5 * t, 16.0)  # a lookalike 16 m to the side
@@ -230,11 +233,7 @@ def test_a_target_seen_elsewhere_after_a_loss_is_not_regained() -> None:
 
 
 def test_a_target_seen_where_it_was_heading_is_regained() -> None:
-    d = Driver()
-    _walker(d)
-    d.follow()
-    d.visible = False
-    d.step(40)  # 2 s lost
+    d = _walker_lost(40)  # 2 s lost
     d.target_at = lambda t: (8.0 + 1.5 * t - 3.0, 4.0)  # it slowed and turned: 5 m off
     d.visible = True
     d.run_until(FollowState.FOLLOWING, 1.0)
@@ -246,21 +245,12 @@ def test_the_regain_radius_grows_with_the_range_and_the_loss() -> None:
     # the loss): 0.5 s lost, then confirm_frames confident frames, judged on the estimate
     # 0.7 s after the reference.
     for range_m, regained in ((8.0, False), (40.0, True)):  # 5.1 m and 8.1 m
-        d = Driver(SafetyConfig(regain_observe_s=0.0))
-        d.range_m = range_m
-        _walker(d)
-        d.follow()
-        d.visible = False
-        d.step(10)
+        d = _walker_lost(10, SafetyConfig(regain_observe_s=0.0), range_m)
         d.target_at = lambda t: (8.0 + 1.5 * t, 6.5)
         d.visible = True
         d.step(d.sup.config.confirm_frames)
         assert (d.sup.state == FollowState.FOLLOWING) is regained, (range_m, d.sup.state)
-    d_refused = Driver(SafetyConfig(regain_observe_s=0.0))
-    _walker(d_refused)
-    d_refused.follow()
-    d_refused.visible = False
-    d_refused.step(10)
+    d_refused = _walker_lost(10, SafetyConfig(regain_observe_s=0.0))
     d_refused.target_at = lambda t: (8.0 + 1.5 * t, 6.5)
     d_refused.visible = True
     d_refused.run_until(FollowState.FOLLOWING, 2.0)  # the radius reaches 6.5 m: regained
@@ -298,11 +288,7 @@ def test_a_regain_is_predicted_from_before_the_boxes_went_bad(
 
 
 def test_a_regained_target_is_watched_before_it_is_followed() -> None:
-    d = Driver()
-    _walker(d)
-    d.follow()
-    d.visible = False
-    d.step(10)
+    d = _walker_lost(10)
     d.visible = True
     back_at = d.t
     waited = d.run_until(FollowState.FOLLOWING, 2.0)
@@ -315,11 +301,7 @@ def test_a_regained_target_is_watched_before_it_is_followed() -> None:
 
 def test_a_lookalike_walking_another_way_is_not_regained() -> None:
     # The walker goes north at 1.5 m/s; where it should be, a lookalike crosses east.
-    d = Driver()
-    _walker(d)
-    d.follow()
-    d.visible = False
-    d.step(4)
+    d = _walker_lost(4)
     lost_at = d.t
     d.target_vel = (0.0, 1.4)
     d.target_at = lambda t: (8.0 + 1.5 * lost_at, 1.4 * (t - lost_at))
