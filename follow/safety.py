@@ -494,9 +494,7 @@ class SafetySupervisor:
         lost = self._lost_estimate
         if estimate is None or lost is None or estimate.t_s <= self._lost_last_t_s:
             return None  # no estimate since the loss: nothing new to judge
-        values = (lost.target_north_m, lost.target_east_m, estimate.target_north_m,
-                  estimate.target_east_m, lost.t_s, estimate.t_s)  # fmt: skip
-        if not all(math.isfinite(v) for v in values):
+        if not (self._checkable(lost) and self._checkable(estimate)):
             return None
         dt_s = max(estimate.t_s - lost.t_s, 0.0)
         pred_n = lost.target_north_m + lost.target_vel_north_m_s * dt_s
