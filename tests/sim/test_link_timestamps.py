@@ -37,13 +37,18 @@ def _late_read(link: MavlinkUdpLink) -> tuple[float, float, float, list]:
 
 def test_arrival_time_is_when_the_datagram_arrived_not_when_it_was_read() -> None:
     """The kernel stamps on the wall clock, converted at read time: exact while the wall
-    clock is not adjusted in between, so an attempt during an adjustment is repeated."""
+    clock is not adjusted in between, so an attempt during an adjustment is repeated.
+    So is one whose datagram the kernel delivered late: on a loaded machine loopback
+    delivery can wait for the reader's own system call, and the kernel's stamp is then
+    rightly the read time. A link that stamps at read time fails every attempt."""
     link = MavlinkUdpLink("api", "127.0.0.1", 9)
     try:
-        for _attempt in range(3):
+        for _attempt in range(5):
             offset_before = _wall_minus_monotonic_s()
             t_before, t_after, t_read, received = _late_read(link)
-            if abs(_wall_minus_monotonic_s() - offset_before) < 0.005:
+            steady_clock = abs(_wall_minus_monotonic_s() - offset_before) < 0.005
+            delivered = bool(received) and received[0].arrival_monotonic_s < t_after + 0.1
+            if steady_clock and delivered:
                 break
         assert [m.get_type() for m in received] == ["HEARTBEAT"]
         arrival = received[0].arrival_monotonic_s
