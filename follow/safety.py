@@ -199,8 +199,8 @@ class SafetySupervisor:
         self._abort_pending = False
         self._lost_s = math.nan
         self._following_estimates.clear()
-        self._last_output = VelocityCommand.zero()
-        self._last_filter_s = math.nan
+        # The command is zero at engage; from now on it may grow at the envelope's rate.
+        self._last_output, self._last_filter_s = VelocityCommand.zero(), now_s
         self._to(FollowState.FOLLOWING, now_s, "engaged by the operator")
         return Decision(True, "engaged", (StartOffboard("engage"),))
 

@@ -76,6 +76,7 @@ class Driver:
         self.target_at: Callable[[float], tuple[float, float]] | None = None
         self.target_vel = (0.0, 0.0)
         self.actions: list[object] = []
+        self.engaged_s = math.nan  # when follow() engaged
 
     def estimate(self) -> TargetEstimate:
         """The estimate of this tick (a known target's position when there is one)."""
@@ -112,6 +113,7 @@ class Driver:
         decision = self.sup.engage(self.t)
         assert decision.accepted, decision.reason
         assert decision.actions == (StartOffboard("engage"),)
+        self.engaged_s = self.t
         self.telemetry = replace(self.telemetry, flight_mode=FlightMode.OFFBOARD)
         self.step()
         assert self.sup.state == FollowState.FOLLOWING
@@ -652,6 +654,20 @@ def _envelope_step(draw: st.DrawFn) -> dict[str, object]:
     }
 
 
+def test_the_first_command_after_engage_ramps_from_the_engage() -> None:
+    # The command is zero at engage and may grow at the envelope's rate from then on: the
+    # first tick is not lost to a zero, nor does it jump by more than the rate allows.
+    config = SafetyConfig()
+    d = Driver(config)
+    d.follow()
+    want = VelocityCommand(forward_m_s=5.0, right_m_s=0.0, down_m_s=0.0, yaw_rate_deg_s=0.0)
+    rate = config.max_horizontal_accel_m_s2
+    out = d.sup.filter(want, d.telemetry, d.t)
+    assert out.forward_m_s == pytest.approx(rate * (d.t - d.engaged_s))
+    later = d.sup.filter(want, d.telemetry, d.t + 0.1)
+    assert later.forward_m_s == pytest.approx(out.forward_m_s + rate * 0.1)
+
+
 def _accel_ok(now: float, before: float, limit: float) -> bool:
     """Within the acceleration limit, or a slow-down (a hard limit may stop at once)."""
     return abs(now - before) <= limit + 1e-9 or (
@@ -666,11 +682,12 @@ def test_filter_never_exceeds_the_limits(steps: list[dict[str, object]]) -> None
     d = Driver(config)
     d.follow()
     t, previous = d.t, VelocityCommand.zero()
-    t_filtered: float | None = None  # the supervisor's dt runs from its previous filter call
+    # The supervisor's dt runs from engage (the command is zero then), then from its
+    # previous filter call.
+    t_filtered = d.engaged_s
     for step in steps:
         t += float(step["dt"])  # type: ignore[arg-type]
-        dt = 0.0 if t_filtered is None else t - t_filtered
-        t_filtered = t
+        dt, t_filtered = t - t_filtered, t
         north, east, down, yaw = (float(step[k]) for k in ("north", "east", "down", "yaw"))  # type: ignore[arg-type]
         age = 0.0 if step["fresh"] else config.telemetry_timeout_s + 0.5
         tel = replace(d.telemetry, north_m=north, east_m=east, down_m=down, yaw_deg=yaw,
