@@ -66,7 +66,8 @@ class YawAxisConfig(PidGainsConfig):
 # config that names none does.
 _AXIS_DEFAULTS: dict[str, dict[str, Any]] = {
     "yaw": {"kp_per_s": 1.5, "kd": 0.05},
-    "forward": {"kp_per_s": 0.6, "ki_per_s2": 0.15, "kd": 0.1, "integral_band": 1.0},
+    "forward": {"kp_per_s": 0.6, "ki_per_s2": 0.15, "kd": 0.1, "integral_band": 1.0,
+                "max_accel_m_s2": 3.0},
     "vertical": {"kp_per_s": 0.8, "max_speed_m_s": 1.5, "max_accel_m_s2": 1.5},
 }  # fmt: skip
 
