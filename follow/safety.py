@@ -50,6 +50,9 @@ log = logging.getLogger(__name__)
 
 _ENGAGED = (FollowState.FOLLOWING, FollowState.LOST)
 _ESTIMATE_HISTORY = 90  # estimates kept while following (3 s at 30 Hz): regain references
+# The longest time one command's change is allowed for (s): a loop that stalled longer
+# (twice the slowest setpoint period) does not earn a larger step when it comes back.
+_MAX_FILTER_DT_S = 0.1
 
 
 def _fitted_velocity(estimates: deque[TargetEstimate]) -> tuple[float, float] | None:
@@ -389,6 +392,7 @@ class SafetySupervisor:
             self._last_output, self._last_filter_s = VelocityCommand.zero(), now_s
             return self._last_output
         dt = now_s - self._last_filter_s if math.isfinite(self._last_filter_s) else 0.0
+        dt = min(dt, _MAX_FILTER_DT_S)
         out = clip_to_envelope(command, telemetry, self.config, self._last_output, dt)
         self._last_output, self._last_filter_s = out, now_s
         return out

@@ -664,8 +664,25 @@ def test_the_first_command_after_engage_ramps_from_the_engage() -> None:
     rate = config.max_horizontal_accel_m_s2
     out = d.sup.filter(want, d.telemetry, d.t)
     assert out.forward_m_s == pytest.approx(rate * (d.t - d.engaged_s))
-    later = d.sup.filter(want, d.telemetry, d.t + 0.1)
-    assert later.forward_m_s == pytest.approx(out.forward_m_s + rate * 0.1)
+    later = d.sup.filter(want, d.telemetry, d.t + 0.04)
+    assert later.forward_m_s == pytest.approx(out.forward_m_s + rate * 0.04)
+
+
+def test_a_stalled_loop_earns_no_larger_step() -> None:
+    # However long since the last command (a blocked loop, a late first tick after
+    # engage), one command changes by at most the rate times 0.1 s.
+    config = SafetyConfig()
+    d = Driver(config)
+    d.follow()
+    want = VelocityCommand(forward_m_s=5.0, right_m_s=0.0, down_m_s=1.0, yaw_rate_deg_s=60.0)
+    late = d.t + 1.5
+    tel = replace(d.telemetry, t_s=late, t_position_s=late, t_attitude_s=late)
+    d.sup.on_telemetry(tel, late)
+    out = d.sup.filter(want, tel, late)
+    assert d.sup.state == FollowState.FOLLOWING
+    assert out.forward_m_s == pytest.approx(config.max_horizontal_accel_m_s2 * 0.1)
+    assert out.down_m_s == pytest.approx(config.max_vertical_accel_m_s2 * 0.1)
+    assert out.yaw_rate_deg_s == pytest.approx(config.max_yaw_accel_deg_s2 * 0.1)
 
 
 def _accel_ok(now: float, before: float, limit: float) -> bool:
@@ -687,7 +704,7 @@ def test_filter_never_exceeds_the_limits(steps: list[dict[str, object]]) -> None
     t_filtered = d.engaged_s
     for step in steps:
         t += float(step["dt"])  # type: ignore[arg-type]
-        dt, t_filtered = t - t_filtered, t
+        dt, t_filtered = min(t - t_filtered, 0.1), t  # a longer gap counts as 0.1 s
         north, east, down, yaw = (float(step[k]) for k in ("north", "east", "down", "yaw"))  # type: ignore[arg-type]
         age = 0.0 if step["fresh"] else config.telemetry_timeout_s + 0.5
         tel = replace(d.telemetry, north_m=north, east_m=east, down_m=down, yaw_deg=yaw,
