@@ -111,6 +111,11 @@ class TargetEstimator:
         self._centre_height_m = None
         self.last_rejection = None
 
+    def restart(self) -> None:
+        """Start the filter afresh on the next box (the tracker was sent elsewhere, so its
+        next box need not continue the last), keeping the learned centre height."""
+        self._restart()
+
     def _restart(self) -> None:
         self._state = None
         self._gated_in_a_row = 0
@@ -146,6 +151,35 @@ class TargetEstimator:
         self._gated_in_a_row = 0
         self._filter(box, measured, pose, t_s)
         return self._estimate(float(result.score), measured.range_source, pose)
+
+    def pixel_of(
+        self, north_m: float, east_m: float, telemetry: Telemetry, frame_size: tuple[int, int]
+    ) -> tuple[float, float] | None:
+        """Where a target standing at (``north_m``, ``east_m``) appears in a frame of
+        ``frame_size`` (``(width_px, height_px)``): the pixel of its box centre, or None
+        when it is behind the camera, outside the frame or the pose is unknown.
+
+        The centre is taken at the learned ``centre_height_m`` above the ground (half of
+        ``target_height_m`` before one is learned).
+        """
+        pose = _pose(telemetry)
+        width, height = frame_size
+        if pose is None or width <= 0 or height <= 0:
+            return None
+        if not (math.isfinite(north_m) and math.isfinite(east_m)):
+            return None
+        cfg = self.config
+        rise_m = self._centre_height_m
+        rise_m = cfg.target_height_m / 2.0 if rise_m is None else rise_m
+        point = np.array([[north_m, east_m, cfg.ground_down_m - rise_m]])
+        uv, _depth = self.camera.project(point, pose)
+        u, v = (float(x) for x in uv[0])
+        k = self.camera.intrinsics
+        if not (math.isfinite(u) and math.isfinite(v)):
+            return None
+        if not (0.0 <= u <= k.width_px and 0.0 <= v <= k.height_px):
+            return None
+        return u * width / k.width_px, v * height / k.height_px
 
     def _reject(self, reason: str) -> TargetEstimate | None:
         self.rejected_count += 1

@@ -93,6 +93,7 @@ class SafetySupervisor:
         self._regain_refused = False  # a refused regain was recorded for this loss
         # The estimates since the loss, of the current run of confident frames.
         self._candidate: deque[TargetEstimate] = deque(maxlen=_ESTIMATE_HISTORY)
+        self._candidate_refused = False  # the current candidate failed a regain check
         self._abort_pending = False
         self._offboard_active = False  # we stream setpoints and own OFFBOARD
         self._offboard_seen = False
@@ -136,6 +137,35 @@ class SafetySupervisor:
     def confident_frames(self) -> int:
         """Consecutive confident tracker results so far."""
         return self._confident
+
+    def search_point(self, now_s: float) -> tuple[float, float] | None:
+        """Where the tracker should look for the lost target (north, east in m), or None.
+
+        Only while LOST with ``regain_search`` on, when the tracker holds nothing (no
+        confident frame) or holds something the regain refused: the lost target's position
+        moved on at its velocity to ``now_s`` from the regain's reference. A candidate
+        being confirmed is left alone, so its own motion is what the regain judges.
+        """
+        lost = self._lost_estimate
+        if not self.config.regain_search or self.state != FollowState.LOST:
+            return None
+        if not self._checkable(lost) or not math.isfinite(now_s):
+            return None
+        if self._confident > 0 and not self._candidate_refused:
+            return None
+        assert lost is not None
+        vn, ve = lost.target_vel_north_m_s, lost.target_vel_east_m_s
+        if not (math.isfinite(vn) and math.isfinite(ve)):
+            vn = ve = 0.0
+        dt_s = max(now_s - lost.t_s, 0.0)
+        return lost.target_north_m + vn * dt_s, lost.target_east_m + ve * dt_s
+
+    def search_moved(self) -> None:
+        """The tracker was sent to search at ``search_point``: what it held before is not
+        the candidate, so the regain starts on a new run of confident frames."""
+        self._confident = 0
+        self._candidate.clear()
+        self._candidate_refused = False
 
     def snapshot(self, now_s: float) -> dict[str, object]:
         """Key facts for the published state."""
@@ -258,6 +288,7 @@ class SafetySupervisor:
         self._confident = self._confident + 1 if ok else 0
         if not ok:
             self._candidate.clear()  # a new run of confident frames may be something else
+            self._candidate_refused = False
         if self.state == FollowState.FOLLOWING and (result is None or result.lost):
             return self._lose(now_s, "target lost by the tracker")
         if self.state == FollowState.LOST:
@@ -430,6 +461,7 @@ class SafetySupervisor:
         if self._confident >= c.confirm_frames and fresh and frames:
             miss = self._regain_miss(self._estimate) or self._regain_velocity_miss()
             if miss is not None:
+                self._candidate_refused = True
                 if not self._regain_refused:
                     self._regain_refused = True
                     self._record(now_s, f"regain refused: {miss}")
@@ -520,6 +552,7 @@ class SafetySupervisor:
         self._lost_last_t_s = last.t_s if last is not None else math.nan
         self._regain_refused = False
         self._candidate.clear()
+        self._candidate_refused = False
         self._confident = 0
         self._to(FollowState.LOST, now_s, reason)
         return [SendZero(reason)]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -81,6 +82,13 @@ class SiamAPNTracker:
         if self._template is None:
             raise NotInitialisedError("call init() before restore()")
         self._state = state
+
+    def recentre(self, centre_xy: tuple[float, float]) -> None:
+        """Search around ``centre_xy`` (frame pixels) from the next frame on, keeping the
+        size, the template and the count of low frames (a no-op before :meth:`init`)."""
+        if self._state is not None and all(math.isfinite(v) for v in centre_xy):
+            cx, cy = (float(v) for v in centre_xy)
+            self._state = dataclasses.replace(self._state, centre_xy=(cx, cy))
 
     def _crop(self, frame: np.ndarray, side: float, model_size: int) -> torch.Tensor:
         assert self._state is not None

@@ -75,6 +75,10 @@ class SiamAPNFrameTracker:
         """Track on ``frame``; returns a ``tracker.TrackResult``."""
         return self._tracker.update(frame.image_bgr)
 
+    def recentre(self, centre_xy_px: tuple[float, float]) -> None:
+        """Search around ``centre_xy_px`` from the next frame on (size, template kept)."""
+        self._tracker.recentre(centre_xy_px)
+
 
 class NanoTrackFrameTracker:
     """``tracker.eval.nanotrack.NanoTrackTracker`` driven with ``Frame`` values."""

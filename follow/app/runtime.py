@@ -54,6 +54,7 @@ from follow.deadman import DeadManSwitch
 from follow.estimator import TargetEstimator
 from follow.flight_link import FlightLinkError, MavsdkFlightLink
 from follow.frame_time import monotonic_of
+from follow.lost_search import lost_target_pixel
 from follow.mqtt.commands import CancelCommand, SelectCommand, SelectionKind
 from follow.safety import SafetySupervisor
 from follow.sources import FrameSource, make_source, pose_from_telemetry
@@ -474,6 +475,7 @@ class FollowApp:
                 live.estimate_frame_s = update.t_capture_s
         actions += sup.tick(now)
         await self._execute(actions)
+        self._search_for_lost_target(now, tel, frame)
         fresh = (
             live.estimate is not None
             and now - live.estimate.t_s <= self.config.safety.estimate_timeout_s
@@ -504,6 +506,18 @@ class FollowApp:
         estimated = live.estimate.range_m if live.estimate else None
         self.sampler.sample(now - self._start_s, self.state, tel, frame, estimated)
         self._drain_transitions()
+
+    def _search_for_lost_target(self, now: float, tel: Telemetry, frame: Frame | None) -> None:
+        """While LOST, send the tracker where the lost target is heading
+        (``safety.regain_search``; ``SafetySupervisor.search_point``)."""
+        assert self.worker is not None and self.estimator is not None
+        if frame is None or not self.worker.can_recentre:
+            return
+        size = frame.width_px, frame.height_px
+        pixel = lost_target_pixel(self.supervisor, self.estimator, now, tel, size)
+        if pixel is not None and self.worker.recentre(pixel):
+            self.supervisor.search_moved()
+            self.estimator.restart()
 
     async def _execute(self, actions: list[act.Action]) -> None:
         """Carry out the supervisor's actions, in order, through the flight link."""

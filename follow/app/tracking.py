@@ -25,7 +25,7 @@ from follow.app.latest import LatestSlot
 from follow.app.priority import lower_this_thread
 from follow.types import Frame
 
-__all__ = ["FrameTracker", "TrackUpdate", "TrackingStats", "TrackingWorker"]
+__all__ = ["FrameTracker", "RecentringTracker", "TrackUpdate", "TrackingStats", "TrackingWorker"]
 
 _log = logging.getLogger(__name__)
 
@@ -50,6 +50,13 @@ class FrameTracker(Protocol):
 
     def update(self, frame: Frame) -> _Result:
         """Track on a new frame."""
+
+
+class RecentringTracker(Protocol):
+    """A ``FrameTracker`` that can also be told where to search next."""
+
+    def recentre(self, centre_xy_px: tuple[float, float]) -> None:
+        """Search around this pixel from the next frame on (size and template kept)."""
 
 
 @dataclass(frozen=True)
@@ -124,6 +131,7 @@ class TrackingWorker:
         self.results: LatestSlot[TrackUpdate] = LatestSlot()
         self._lock = threading.Lock()
         self._pending_select: _Select | None = None
+        self._pending_recentre: tuple[int, tuple[float, float]] | None = None
         self._generation = 0
         self._active = False
         self._stop = threading.Event()
@@ -163,6 +171,25 @@ class TrackingWorker:
             self._pending_select = _Select(frame, box_xywh_px, fut)
         self._frames.put(frame)  # wake the worker
         return fut
+
+    @property
+    def can_recentre(self) -> bool:
+        """Whether the tracker can be sent to search elsewhere (``recentre``)."""
+        return callable(getattr(self._tracker, "recentre", None))
+
+    def recentre(self, centre_xy_px: tuple[float, float]) -> bool:
+        """Ask the tracker to search around ``centre_xy_px`` from its next frame on.
+
+        False (and nothing asked) when the tracker cannot, no target is tracked or the
+        pixel is not finite. A newer request replaces one not yet carried out.
+        """
+        if not self.can_recentre or not all(math.isfinite(v) for v in centre_xy_px):
+            return False
+        with self._lock:
+            if not self._active:
+                return False
+            self._pending_recentre = (self._generation, centre_xy_px)
+        return True
 
     def cancel(self) -> int:
         """Stop tracking; results of the old target are ignored from now on."""
@@ -217,12 +244,24 @@ class TrackingWorker:
             frame = self._frames.wait_take(0.1)
             with self._lock:
                 pending, self._pending_select = self._pending_select, None
+                recentre, self._pending_recentre = self._pending_recentre, None
             if pending is not None:
                 self._do_select(pending)
                 continue
+            if recentre is not None and recentre[0] == self._generation and self._active:
+                self._do_recentre(recentre[1])
             if frame is None or not self._active:
                 continue
             self._do_update(frame)
+
+    def _do_recentre(self, centre_xy_px: tuple[float, float]) -> None:
+        recentre = getattr(self._tracker, "recentre", None)
+        try:
+            assert recentre is not None
+            recentre(centre_xy_px)
+        except Exception as exc:  # counted and reported, never kills the worker
+            _log.exception("tracker recentre failed")
+            self._note_failure(f"recentre failed: {exc!r}")
 
     def _do_select(self, sel: _Select) -> None:
         try:

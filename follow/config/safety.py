@@ -126,6 +126,12 @@ class SafetyConfig(Section):
         description="The velocity difference allowed at a regain as a share of the lost "
         "target's speed (a fast target turns by more m/s).",
     )
+    regain_search: bool = Field(
+        default=True,
+        description="While LOST, send a tracker that holds nothing, or holds what the regain "
+        "refused, to search where the lost target is heading (its predicted position "
+        "projected into the frame); the regain checks still judge what it finds.",
+    )
     lost_action: Literal["none", "land", "rtl"] = Field(
         default="none",
         description="After lost_abort_s without the target: land, return, or stay held.",

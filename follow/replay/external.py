@@ -33,7 +33,7 @@ from follow.replay.plots import write_flight_plots
 from follow.replay.progress import ProgressBar
 from follow.replay.rows import ReplayRow, ReplayRowWriter
 from follow.replay.setup import ReplaySettings, camera_for
-from follow.replay.trackers import build_image_tracker
+from follow.replay.trackers import build_image_tracker, can_recentre, recentre
 from follow.types import FlightMode, FollowState, Telemetry
 
 __all__ = ["replay_external"]
@@ -112,6 +112,7 @@ def replay_external(
     name = "mil" if settings.tracker == "recorded" else settings.tracker
     tracker = build_image_tracker(name, settings.weights, settings.device)
     pipeline = ReplayPipeline(config, camera_for(config))
+    pipeline.can_recentre = can_recentre(tracker)
     out_dir.mkdir(parents=True, exist_ok=True)
     annotated = AnnotatedOutput(out_dir / "replay.mp4", fps) if settings.write_video else None
     writer = ReplayRowWriter(out_dir / "replay.jsonl")
@@ -147,6 +148,8 @@ def replay_external(
                     1, i, t_s, t_s, box, float(result.score), bool(result.lost), infer_ms
                 )
             out = pipeline.tick(t_s, period_s, tel, t_s, size, update)
+            if pipeline.search_pixel is not None:
+                recentre(tracker, pipeline.search_pixel)
             if pipeline.state == FollowState.TRACKING:
                 blocker = pipeline.supervisor.engage_blocker(t_s)
                 if blocker is None:

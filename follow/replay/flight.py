@@ -32,7 +32,7 @@ from follow.replay.records import (
 )
 from follow.replay.rows import RecordedTick, ReplayRow, ReplayRowWriter
 from follow.replay.setup import ReplaySettings, camera_for
-from follow.replay.trackers import build_image_tracker
+from follow.replay.trackers import build_image_tracker, can_recentre, recentre
 
 __all__ = ["replay_recording"]
 
@@ -133,6 +133,16 @@ class _Retracker:
     def cancel(self) -> None:
         self.active = False
 
+    @property
+    def can_recentre(self) -> bool:
+        """Whether this tracker can be sent to search elsewhere (SiamAPN can)."""
+        return can_recentre(self.tracker)
+
+    def recentre(self, centre_xy_px: tuple[float, float]) -> None:
+        """Search around ``centre_xy_px`` from the next frame on (as the live app does)."""
+        if self.active:
+            recentre(self.tracker, centre_xy_px)
+
     def update(self, recorded: TrackUpdate) -> TrackUpdate | None:
         if not self.active:
             return None
@@ -180,6 +190,8 @@ def replay_recording(
     if video is not None:
         video.enabled = False  # frames before the first tick (take-off) are not drawn
     tracker = _Retracker(settings, cursor, config.tracker) if retrack else None
+    if tracker is not None:
+        pipeline.can_recentre = tracker.can_recentre
     timeline = OperatorTimeline(
         actions, pipeline,
         on_select=tracker.select if tracker else None,
@@ -210,6 +222,8 @@ def replay_recording(
                 update = tracker.update(update)
             size = tick.camera_size_px or cursor.size_px or default_size
             out = pipeline.tick(tick.t_s, tick.dt_s, tick.telemetry, cam_t, size, update)
+            if tracker is not None and pipeline.search_pixel is not None:
+                tracker.recentre(pipeline.search_pixel)
             row = ReplayRow(
                 index=i, t_s=tick.t_s, t_rel_s=tick.t_s - t0, dt_s=tick.dt_s,
                 frame_index=tick.frame_index, camera_frame_index=cam_index,

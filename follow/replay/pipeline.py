@@ -16,10 +16,11 @@ from typing import Any
 
 from follow import actions as act
 from follow.app.tracking import TrackUpdate
-from follow.config import AppConfig
+from follow.config import AppConfig, SiamAPNTrackerConfig
 from follow.controller import FollowController
 from follow.estimator import TargetEstimator
 from follow.geometry import CameraModel
+from follow.lost_search import lost_target_pixel
 from follow.safety import SafetySupervisor
 from follow.speed_ratio import SpeedRatioEstimator
 from follow.types import FollowState, TargetEstimate, Telemetry, VelocityCommand
@@ -60,6 +61,10 @@ class ReplayPipeline:
         self.command = VelocityCommand.zero()
         self.set_params: list[tuple[float, str, Any]] = []
         self.telemetry = Telemetry()
+        # Whether the tracker can be sent to search for a lost target (the live app's
+        # SiamAPN tracker can); the pixel it is sent to in the newest tick, if any.
+        self.can_recentre = isinstance(config.tracker, SiamAPNTrackerConfig)
+        self.search_pixel: tuple[float, float] | None = None
 
     @property
     def state(self) -> FollowState:
@@ -98,6 +103,13 @@ class ReplayPipeline:
                 self.estimate = estimate
         actions += sup.tick(now_s)
         self._execute(actions)
+        self.search_pixel = None
+        if self.can_recentre and frame_t_capture_s is not None:
+            pixel = lost_target_pixel(sup, self.estimator, now_s, telemetry, frame_size_px)
+            if pixel is not None:
+                self.search_pixel = pixel
+                sup.search_moved()
+                self.estimator.restart()
         fresh = (
             self.estimate is not None
             and now_s - self.estimate.t_s <= self.config.safety.estimate_timeout_s

@@ -10,7 +10,7 @@ from typing import Any
 
 from follow.replay.errors import ReplayError
 
-__all__ = ["IMAGE_TRACKERS", "build_image_tracker"]
+__all__ = ["IMAGE_TRACKERS", "build_image_tracker", "can_recentre", "recentre"]
 
 IMAGE_TRACKERS = ("siamapn", "untrained", "mil", "kcf", "csrt")
 
@@ -58,3 +58,15 @@ def build_image_tracker(
     raise ReplayError(
         f"unknown tracker {name!r} (choose from recorded, {', '.join(IMAGE_TRACKERS)})"
     )
+
+
+def can_recentre(tracker: Any) -> bool:
+    """Whether ``tracker`` can be sent to search elsewhere (SiamAPN can)."""
+    return callable(getattr(tracker, "recentre", None))
+
+
+def recentre(tracker: Any, centre_xy_px: tuple[float, float]) -> None:
+    """Make ``tracker`` search around ``centre_xy_px`` from its next frame on, as the live
+    app's does for a lost target; a no-op for a tracker that cannot."""
+    if can_recentre(tracker):
+        tracker.recentre(centre_xy_px)

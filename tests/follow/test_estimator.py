@@ -312,3 +312,20 @@ def test_wrap_deg() -> None:
     assert wrap_deg(190.0) == pytest.approx(-170.0)
     assert wrap_deg(-190.0) == pytest.approx(170.0)
     assert wrap_deg(45.0) == 45.0
+
+
+def test_the_pixel_of_a_position_is_where_its_box_centre_was() -> None:
+    # A box at 20 m (on a frame twice the camera model's size) gives a position; that
+    # position, projected back, lands on the box centre. Behind the camera: None.
+    telem = _telemetry(yaw=10.0)
+    box = _box(CAMERA, (20.0, 4.0), telem)
+    big = tuple(2.0 * v for v in box)
+    estimator = TargetEstimator(CAMERA)
+    est = estimator.update(Result(big), (1280, 960), telem, 0.0)  # type: ignore[arg-type]
+    assert est is not None
+    pixel = estimator.pixel_of(est.target_north_m, est.target_east_m, telem, (1280, 960))
+    assert pixel is not None
+    assert pixel[0] == pytest.approx(big[0] + big[2] / 2.0, abs=1.0)
+    assert pixel[1] == pytest.approx(big[1] + big[3] / 2.0, abs=1.0)
+    assert estimator.pixel_of(-20.0, 0.0, telem, (1280, 960)) is None
+    assert estimator.pixel_of(math.nan, 0.0, telem, (1280, 960)) is None

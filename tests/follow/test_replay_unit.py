@@ -91,6 +91,39 @@ def test_the_pipeline_follows_the_operator_and_is_deterministic() -> None:
     assert any(not c.is_zero for _, c, _ in first[20:])
 
 
+def _search_pixels(overrides: list[str]) -> list[tuple[float, float] | None]:
+    """Follow a box moving right for 2 s, then lose it: the search pixel of each lost tick."""
+    config = load_config(None, ["camera.from_scenario=false", *overrides])
+    pipeline = ReplayPipeline(config, camera_for(config))
+    actions, _ = operator_actions([
+        {"kind": "operator", "t_s": 0.05, "action": "select"},
+        {"kind": "operator", "t_s": 0.5, "action": "engage"},
+    ])  # fmt: skip
+    timeline = OperatorTimeline(actions, pipeline)
+    pixels = []
+    for i in range(90):
+        t = i / 30.0
+        timeline.apply_until(t, 0.0)
+        box = (300.0 + i, 200.0, 20.0, 50.0)
+        update = track_from(_track_dict(box, t, i) | {"lost": i >= 60, "score": 0.9 - (i >= 60)})
+        pipeline.tick(t, 1 / 30.0, _flying(t), t, (640, 480), update if i else None)
+        if pipeline.state == FollowState.LOST:
+            pixels.append(pipeline.search_pixel)
+    return pixels
+
+
+def test_a_replay_searches_for_a_lost_target_as_the_app_does() -> None:
+    # The box moved right 1 px a tick; lost, the search goes on to the right of its last
+    # place (x 360-380), and only for a tracker the app can send (SiamAPN, not the oracle).
+    pixels = _search_pixels([])
+    assert pixels and all(p is not None for p in pixels)
+    xs = [p[0] for p in pixels if p is not None]
+    assert 360.0 < xs[0] < xs[-1] < 640.0
+    assert all(0.0 < p[1] < 480.0 for p in pixels if p is not None)
+    oracle = _search_pixels(["tracker.type=oracle"])
+    assert oracle and all(p is None for p in oracle)
+
+
 def test_log_mode_names_map_to_app_modes() -> None:
     assert flight_mode_of("GUIDED") == FlightMode.OFFBOARD
     assert flight_mode_of("POSCTL") == FlightMode.POSCTL

@@ -318,6 +318,38 @@ def test_a_lookalike_walking_another_way_is_not_regained() -> None:
     ]
 
 
+def test_a_lost_target_is_searched_for_where_it_is_heading() -> None:
+    # The walker is at (8 + 1.5 t, 0): that is where the search goes while nothing is
+    # held, or what is held was refused; a candidate being confirmed is left alone.
+    d = Driver()
+    d.target_vel = (1.5, 0.0)
+    d.target_at = lambda t: (8.0 + 1.5 * t, 0.0)
+    d.follow()
+    assert d.sup.search_point(d.t) is None  # following
+    d.visible = False
+    d.step(20)
+    assert d.sup.state == FollowState.LOST
+    assert d.sup.search_point(d.t) == pytest.approx((8.0 + 1.5 * d.t, 0.0))
+    d.target_at = lambda t: (8.0 + 1.5 * t, 16.0)  # a lookalike 16 m to the side
+    d.visible = True
+    d.step(1)
+    assert d.sup.search_point(d.t) is None  # a candidate is being confirmed
+    d.step(d.sup.config.confirm_frames)
+    assert "regain refused" in d.sup.transitions[-1].reason
+    assert d.sup.search_point(d.t) == pytest.approx((8.0 + 1.5 * d.t, 0.0))
+    d.sup.search_moved()
+    assert d.sup.confident_frames == 0
+    assert d.sup.search_point(d.t) == pytest.approx((8.0 + 1.5 * d.t, 0.0))
+    d.step(1)  # the tracker holds something again: a new candidate, left alone
+    assert d.sup.search_point(d.t) is None
+
+
+def test_no_search_when_regain_search_is_off() -> None:
+    d = _walker_lost(20, SafetyConfig(regain_search=False))
+    assert d.sup.state == FollowState.LOST
+    assert d.sup.search_point(d.t) is None
+
+
 @pytest.mark.parametrize(("action", "kind"), [("land", Land), ("rtl", ReturnToLaunch)])
 def test_lost_action_after_lost_abort(action: str, kind: type) -> None:
     config = SafetyConfig(lost_hold_s=1.0, lost_abort_s=4.0, lost_action=action)  # type: ignore[arg-type]

@@ -1,0 +1,29 @@
+"""Where in the frame to look for a lost target: the supervisor's prediction, projected.
+
+Used by ``follow.app.runtime.FollowApp._tick`` and ``follow.replay.pipeline.ReplayPipeline``
+alike, so that a replay sends its tracker where the flight's was sent.
+"""
+
+from __future__ import annotations
+
+from follow.estimator import TargetEstimator
+from follow.safety import SafetySupervisor
+from follow.types import Telemetry
+
+__all__ = ["lost_target_pixel"]
+
+
+def lost_target_pixel(
+    supervisor: SafetySupervisor,
+    estimator: TargetEstimator,
+    now_s: float,
+    telemetry: Telemetry,
+    frame_size_px: tuple[int, int],
+) -> tuple[float, float] | None:
+    """The pixel (x, y) of a ``frame_size_px`` frame where the lost target should be now,
+    or None: not LOST, nothing to search for (``SafetySupervisor.search_point``), or the
+    prediction is out of the frame."""
+    point = supervisor.search_point(now_s)
+    if point is None:
+        return None
+    return estimator.pixel_of(point[0], point[1], telemetry, frame_size_px)
