@@ -786,7 +786,11 @@ def test_filter_never_exceeds_the_limits(steps: list[dict[str, object]]) -> None
         inside = config.min_height_m + 1 < height < config.max_height_m - 1 and distance < 95.0
         parts = (command.forward_m_s, command.right_m_s, command.down_m_s, command.yaw_rate_deg_s)
         wants_motion = max(abs(v) for v in parts) > 0.01
-        if inside and wants_motion and dt > 0.0:
+        # A command that reverses an axis ramps through zero, and may land on it exactly.
+        before = (previous.forward_m_s, previous.right_m_s, previous.down_m_s,
+                  previous.yaw_rate_deg_s)  # fmt: skip
+        reversing = any(b * c < 0.0 for b, c in zip(before, parts, strict=True))
+        if inside and wants_motion and dt > 0.0 and not reversing:
             assert not out.is_zero, (command, previous, dt)  # a real motion command, judged
         previous = out
 
