@@ -25,7 +25,7 @@ from follow.app.latest import LatestSlot
 from follow.app.priority import lower_this_thread
 from follow.types import Frame
 
-__all__ = ["FrameTracker", "RecentringTracker", "TrackUpdate", "TrackingStats", "TrackingWorker"]
+__all__ = ["FrameTracker", "TrackUpdate", "TrackingStats", "TrackingWorker"]
 
 _log = logging.getLogger(__name__)
 
@@ -43,20 +43,17 @@ class _Result(Protocol):
 
 
 class FrameTracker(Protocol):
-    """What the worker drives: ``init`` on a frame and a box, then ``update`` per frame."""
+    """What the worker drives: ``init`` on a frame and a box, then ``update`` per frame.
+
+    A tracker may also have ``recentre(centre_xy_px)``: search around that pixel from the
+    next frame on (``TrackingWorker.recentre``; SiamAPN's has it).
+    """
 
     def init(self, frame: Frame, box_xywh_px: tuple[float, float, float, float]) -> None:
         """Start tracking the box on this frame."""
 
     def update(self, frame: Frame) -> _Result:
         """Track on a new frame."""
-
-
-class RecentringTracker(Protocol):
-    """A ``FrameTracker`` that can also be told where to search next."""
-
-    def recentre(self, centre_xy_px: tuple[float, float]) -> None:
-        """Search around this pixel from the next frame on (size and template kept)."""
 
 
 @dataclass(frozen=True)
