@@ -71,6 +71,15 @@ def _fitted_velocity(estimates: deque[TargetEstimate]) -> tuple[float, float] | 
     return vel_n, vel_e
 
 
+def _heading_to(lost: TargetEstimate, t_s: float) -> tuple[float, float]:
+    """Where the lost target is by ``t_s`` (north, east m): moved on at its velocity."""
+    dt_s = max(t_s - lost.t_s, 0.0)
+    return (
+        lost.target_north_m + lost.target_vel_north_m_s * dt_s,
+        lost.target_east_m + lost.target_vel_east_m_s * dt_s,
+    )
+
+
 class SafetySupervisor:
     """State machine, envelope filter and dead-man interface (see the module docstring)."""
 
@@ -154,11 +163,11 @@ class SafetySupervisor:
         if self._confident > 0 and not self._candidate_refused:
             return None
         assert lost is not None
-        vn, ve = lost.target_vel_north_m_s, lost.target_vel_east_m_s
-        if not (math.isfinite(vn) and math.isfinite(ve)):
-            vn = ve = 0.0
-        dt_s = max(now_s - lost.t_s, 0.0)
-        return lost.target_north_m + vn * dt_s, lost.target_east_m + ve * dt_s
+        if not (
+            math.isfinite(lost.target_vel_north_m_s) and math.isfinite(lost.target_vel_east_m_s)
+        ):
+            return lost.target_north_m, lost.target_east_m
+        return _heading_to(lost, now_s)
 
     def search_moved(self) -> None:
         """The tracker was sent to search at ``search_point``: what it held before is not
@@ -478,20 +487,24 @@ class SafetySupervisor:
         c = self.config
         if c.regain_observe_s <= 0.0 or not self._checkable(self._lost_estimate):
             return True
+        return self._candidate_watched_long_enough()
+
+    def _candidate_watched_long_enough(self) -> bool:
+        """At least three estimates since the loss, spanning ``regain_observe_s``."""
         cand = self._candidate
-        return len(cand) >= 3 and cand[-1].t_s - cand[0].t_s >= c.regain_observe_s
+        return len(cand) >= 3 and cand[-1].t_s - cand[0].t_s >= self.config.regain_observe_s
 
     def _regain_velocity_miss(self) -> str | None:
         """Why the candidate's velocity (fitted over the estimates since the loss) is not
         the lost target's, or None (also while too little of it was seen)."""
         c = self.config
-        lost, cand = self._lost_estimate, self._candidate
-        if c.regain_observe_s <= 0.0 or not self._checkable(lost) or len(cand) < 3:
+        lost = self._lost_estimate
+        if c.regain_observe_s <= 0.0 or not self._checkable(lost):
+            return None
+        if not self._candidate_watched_long_enough():
             return None
         assert lost is not None
-        if cand[-1].t_s - cand[0].t_s < c.regain_observe_s:
-            return None
-        fitted = _fitted_velocity(cand)
+        fitted = _fitted_velocity(self._candidate)
         if fitted is None:
             return None
         ref_n, ref_e = lost.target_vel_north_m_s, lost.target_vel_east_m_s
@@ -533,8 +546,7 @@ class SafetySupervisor:
         if not (self._checkable(lost) and self._checkable(estimate)):
             return None
         dt_s = max(estimate.t_s - lost.t_s, 0.0)
-        pred_n = lost.target_north_m + lost.target_vel_north_m_s * dt_s
-        pred_e = lost.target_east_m + lost.target_vel_east_m_s * dt_s
+        pred_n, pred_e = _heading_to(lost, estimate.t_s)
         miss_m = math.hypot(estimate.target_north_m - pred_n, estimate.target_east_m - pred_e)
         base_m = max(c.regain_miss_m, c.regain_miss_range_frac * lost.range_m)
         allowed_m = base_m + c.regain_miss_growth_m_s * dt_s

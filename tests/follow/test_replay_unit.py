@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 import json
 import math
+from collections.abc import Iterator
 from typing import Any
 
 import pytest
@@ -14,7 +15,7 @@ from follow.config import load_config
 from follow.recording.jsonable import to_jsonable
 from follow.replay.log_telemetry import flight_mode_of
 from follow.replay.operator import OperatorTimeline, operator_actions
-from follow.replay.pipeline import ReplayPipeline
+from follow.replay.pipeline import ReplayPipeline, TickOutput
 from follow.replay.progress import ProgressBar
 from follow.replay.records import RecordError, telemetry_from, track_from
 from follow.replay.setup import camera_for
@@ -62,23 +63,32 @@ def _flying(t_s: float) -> Telemetry:
                      health_ok=True, connected=True)  # fmt: skip
 
 
-def _run_pipeline() -> list[tuple[FollowState, VelocityCommand, bool]]:
-    config = load_config(None, ["camera.from_scenario=false"])
+def _drive(
+    ticks: int, overrides: tuple[str, ...] = (), lost_from: int | None = None
+) -> Iterator[tuple[ReplayPipeline, TickOutput]]:
+    """Select at 0.05 s, engage at 0.5 s, and track a box moving right 1 px a tick (lost
+    from tick ``lost_from`` on); each tick's pipeline and output, at 30 Hz."""
+    config = load_config(None, ["camera.from_scenario=false", *overrides])
     pipeline = ReplayPipeline(config, camera_for(config))
     actions, _ = operator_actions([
         {"kind": "operator", "t_s": 0.05, "action": "select"},
         {"kind": "operator", "t_s": 0.5, "action": "engage"},
     ])  # fmt: skip
     timeline = OperatorTimeline(actions, pipeline)
-    out = []
-    for i in range(60):
+    for i in range(ticks):
         t = i / 30.0
         timeline.apply_until(t, 0.0)
         box = (300.0 + i, 200.0, 20.0, 50.0)
-        update = track_from(_track_dict(box, t, i))
+        track = _track_dict(box, t, i)
+        if lost_from is not None and i >= lost_from:
+            track |= {"lost": True, "score": -0.1}
+        update = track_from(track)
         tick = pipeline.tick(t, 1 / 30.0, _flying(t), t, (640, 480), update if i else None)
-        out.append((tick.state, tick.safe_command, tick.sending))
-    return out
+        yield pipeline, tick
+
+
+def _run_pipeline() -> list[tuple[FollowState, VelocityCommand, bool]]:
+    return [(tick.state, tick.safe_command, tick.sending) for _, tick in _drive(60)]
 
 
 def test_the_pipeline_follows_the_operator_and_is_deterministic() -> None:
@@ -91,36 +101,24 @@ def test_the_pipeline_follows_the_operator_and_is_deterministic() -> None:
     assert any(not c.is_zero for _, c, _ in first[20:])
 
 
-def _search_pixels(overrides: list[str]) -> list[tuple[float, float] | None]:
-    """Follow a box moving right for 2 s, then lose it: the search pixel of each lost tick."""
-    config = load_config(None, ["camera.from_scenario=false", *overrides])
-    pipeline = ReplayPipeline(config, camera_for(config))
-    actions, _ = operator_actions([
-        {"kind": "operator", "t_s": 0.05, "action": "select"},
-        {"kind": "operator", "t_s": 0.5, "action": "engage"},
-    ])  # fmt: skip
-    timeline = OperatorTimeline(actions, pipeline)
-    pixels = []
-    for i in range(90):
-        t = i / 30.0
-        timeline.apply_until(t, 0.0)
-        box = (300.0 + i, 200.0, 20.0, 50.0)
-        update = track_from(_track_dict(box, t, i) | {"lost": i >= 60, "score": 0.9 - (i >= 60)})
-        pipeline.tick(t, 1 / 30.0, _flying(t), t, (640, 480), update if i else None)
-        if pipeline.state == FollowState.LOST:
-            pixels.append(pipeline.search_pixel)
-    return pixels
+def _search_pixels(overrides: tuple[str, ...]) -> list[tuple[float, float] | None]:
+    """Follow the box for 2 s, then lose it: the search pixel of each lost tick."""
+    return [
+        pipeline.search_pixel
+        for pipeline, tick in _drive(90, overrides, lost_from=60)
+        if tick.state == FollowState.LOST
+    ]
 
 
 def test_a_replay_searches_for_a_lost_target_as_the_app_does() -> None:
     # The box moved right 1 px a tick; lost, the search goes on to the right of its last
     # place (x 360-380), and only for a tracker the app can send (SiamAPN, not the oracle).
-    pixels = _search_pixels([])
+    pixels = _search_pixels(())
     assert pixels and all(p is not None for p in pixels)
     xs = [p[0] for p in pixels if p is not None]
     assert 360.0 < xs[0] < xs[-1] < 640.0
     assert all(0.0 < p[1] < 480.0 for p in pixels if p is not None)
-    oracle = _search_pixels(["tracker.type=oracle"])
+    oracle = _search_pixels(("tracker.type=oracle",))
     assert oracle and all(p is None for p in oracle)
 
 
