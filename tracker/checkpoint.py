@@ -5,7 +5,11 @@ Two kinds of file are read:
 - the official SiamAPN files: a bare ``state_dict`` or a training snapshot
   ``{"epoch", "state_dict", "optimizer"}``; keys may carry a ``module.`` prefix;
 - our own format: ``{"format": "siamfollow-checkpoint", "version": 1, "arch": "siamapn",
-  "model_config": {...}, "state_dict": {...}, "metadata": {...}}``.
+  "model_config": {...}, "state_dict": {...}, "metadata": {...}}``; ``metadata["inference"]``
+  holds the tracker constants tuned with the weights (see ``TrackerConfig.for_model``).
+
+A third kind, another tracker's file whose ``backbone.*`` tensors initialise a mobile
+backbone (NanoTrack's ``nanotrackv2.pth``), is read by :func:`load_backbone_weights`.
 
 Everything is loaded with ``weights_only=True`` (no arbitrary code is unpickled); the numpy
 scalar types that the official training snapshot stores in its optimizer state are
@@ -31,6 +35,7 @@ __all__ = [
     "FORMAT_NAME",
     "FORMAT_VERSION",
     "extract_state_dict",
+    "load_backbone_weights",
     "load_checkpoint_file",
     "load_model_state",
     "load_siamapn",
@@ -40,6 +45,7 @@ __all__ = [
 FORMAT_NAME = "siamfollow-checkpoint"
 FORMAT_VERSION = 1
 ARCH = "siamapn"
+INFERENCE_KEY = "inference"  # metadata: the tracker constants tuned with these weights
 _PREFIX = "module."
 
 
@@ -56,6 +62,8 @@ def _numpy_safe_globals() -> list[Any]:
         fn = getattr(multiarray, attr, None)
         if fn is not None:
             safe.append(fn)
+            # files pickled under numpy 1 name the function by its old module path
+            safe.append((fn, f"numpy.core.multiarray.{attr}"))
     return safe
 
 
@@ -135,15 +143,63 @@ def load_model_state(model: SiamAPN, state: Mapping[str, torch.Tensor]) -> None:
 
 
 def load_siamapn(path: str | os.PathLike[str], device: str | torch.device = "cpu") -> SiamAPN:
-    """Build SiamAPN from an official or siamfollow weights file, in eval mode on ``device``."""
+    """Build SiamAPN from an official or siamfollow weights file, in eval mode on ``device``.
+
+    The inference constants tuned with the weights (``metadata["inference"]``, where the
+    file has them) become ``model.inference_defaults``.
+    """
     obj = load_checkpoint_file(path, map_location="cpu")
     try:
-        state, config, _ = extract_state_dict(obj)
+        state, config, metadata = extract_state_dict(obj)
         model = SiamAPN(config)
         load_model_state(model, state)
     except CheckpointError as exc:
         raise CheckpointError(f"{path}: {exc}") from exc
+    inference = metadata.get(INFERENCE_KEY)
+    if isinstance(inference, Mapping):
+        model.inference_defaults = dict(inference)
     return model.to(device).eval()
+
+
+def load_backbone_weights(backbone: torch.nn.Module, path: str | os.PathLike[str]) -> int:
+    """Load the ``backbone.*`` tensors of a file into ``backbone`` (a model's), strictly.
+
+    The file may be a bare ``state_dict`` or a training snapshot (``state_dict`` inside);
+    a ``module.`` prefix is dropped and keys outside ``backbone.`` (another model's neck
+    and head) are ignored. Every backbone key must match in name and shape, except a
+    missing BatchNorm ``num_batches_tracked``. Returns the number of tensors loaded.
+    """
+    obj = load_checkpoint_file(path, map_location="cpu")
+    try:
+        state, _, _ = extract_state_dict(obj)
+    except CheckpointError as exc:
+        raise CheckpointError(f"{path}: {exc}") from exc
+    prefix = "backbone."
+    tensors = {k.removeprefix(prefix): v for k, v in state.items() if k.startswith(prefix)}
+    if not tensors:  # a bare backbone state_dict
+        tensors = dict(state)
+    own = backbone.state_dict()
+    missing = [k for k in own if k not in tensors and not k.endswith("num_batches_tracked")]
+    unexpected = [k for k in tensors if k not in own]
+    mis_shaped = [
+        f"{k} {tuple(tensors[k].shape)} vs {tuple(own[k].shape)}"
+        for k in own
+        if k in tensors and tuple(tensors[k].shape) != tuple(own[k].shape)
+    ]
+    if missing or unexpected or mis_shaped:
+        parts = []
+        if missing:
+            parts.append(f"missing {len(missing)}: {_describe(missing)}")
+        if unexpected:
+            parts.append(f"unexpected {len(unexpected)}: {_describe(unexpected)}")
+        if mis_shaped:
+            parts.append(f"wrong shape {len(mis_shaped)}: {_describe(mis_shaped)}")
+        raise CheckpointError(
+            f"{path}: backbone tensors do not match {type(backbone).__name__}: " + "; ".join(parts)
+        )
+    full = {k: tensors.get(k, v) for k, v in own.items()}
+    backbone.load_state_dict(full, strict=True)
+    return len(tensors)
 
 
 def save_checkpoint(
@@ -151,13 +207,16 @@ def save_checkpoint(
 ) -> None:
     """Write ``model`` in the siamfollow format (tensors moved to CPU) with ``metadata``."""
     state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
+    info = dict(metadata or {})
+    if model.inference_defaults and INFERENCE_KEY not in info:
+        info[INFERENCE_KEY] = dict(model.inference_defaults)
     payload = {
         "format": FORMAT_NAME,
         "version": FORMAT_VERSION,
         "arch": ARCH,
         "model_config": model.config.to_dict(),
         "state_dict": state,
-        "metadata": dict(metadata or {}),
+        "metadata": info,
     }
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     torch.save(payload, Path(path))

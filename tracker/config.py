@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 __all__ = ["Precision", "TrackerConfig"]
 
@@ -37,13 +38,19 @@ class TrackerConfig:
 
     ``packed_graph``: on a CPU, run the bf16 search branch as prepacked oneDNN convolutions
     with their ReLUs fused (:mod:`tracker.packed_graph`); False runs the plain module
-    graph. fp32 and CUDA always run the plain graph.
+    graph. fp32, CUDA and the mobile models always run the plain graph.
+
+    The crop sizes, the stride, ``shape_scale_px`` (the divisor of the APN distances) and
+    ``search_padding_cells`` describe the network; :meth:`for_model` takes them, and the
+    tuned constants that came with the weights, from the model.
     """
 
     exemplar_size_px: int = 127
     instance_size_px: int = 287
     context_amount: float = 0.5
     stride_px: int = 8
+    shape_scale_px: float = 143.0
+    search_padding_cells: int = 0
     penalty_k: float = 0.08
     window_influence: float = 0.4364
     lr: float = 0.302
@@ -62,6 +69,10 @@ class TrackerConfig:
             raise ValueError("instance_size_px - exemplar_size_px must be a multiple of stride_px")
         if not 0.0 <= self.window_influence <= 1.0:
             raise ValueError(f"window_influence must be in [0, 1], got {self.window_influence}")
+        if self.search_padding_cells < 0:
+            raise ValueError("search_padding_cells must be >= 0")
+        if not math.isfinite(self.shape_scale_px) or self.shape_scale_px <= 0:
+            raise ValueError(f"shape_scale_px must be finite and > 0, got {self.shape_scale_px}")
         if len(self.score_weights) != 3:
             raise ValueError("score_weights must hold three weights (cls1, cls2, cls3)")
         for name in ("context_amount", "penalty_k", "lr", "min_size_px"):
@@ -77,5 +88,44 @@ class TrackerConfig:
 
     @property
     def score_size(self) -> int:
-        """Side of the score map (21 at 127/287/8)."""
-        return (self.instance_size_px - self.exemplar_size_px) // self.stride_px + 1
+        """Side of the score map (21 at 127/287/8, 11 for the mobile models)."""
+        steps = (self.instance_size_px - self.exemplar_size_px) // self.stride_px
+        return steps + 1 + 2 * self.search_padding_cells
+
+    @classmethod
+    def for_model(cls, model: Any, **overrides: Any) -> TrackerConfig:
+        """The config for ``model`` (a :class:`tracker.SiamAPN`, or anything with its
+        ``config`` and ``inference_defaults``): the network's geometry, then the tuned
+        constants stored with its weights, then ``overrides``."""
+        arch = model.config
+        values: dict[str, Any] = {
+            "exemplar_size_px": arch.exemplar_size_px,
+            "instance_size_px": arch.instance_size_px,
+            "stride_px": arch.stride_px,
+            "shape_scale_px": arch.shape_scale_px,
+            "search_padding_cells": arch.search_padding,
+        }
+        known = {f.name for f in dataclasses.fields(cls)}
+        for key, value in dict(getattr(model, "inference_defaults", {}) or {}).items():
+            if key in known:
+                values[key] = tuple(value) if key == "score_weights" else value
+        values.update(overrides)
+        return cls(**values)
+
+    def check_geometry(self, model: Any) -> None:
+        """Raise ``ValueError`` when this config's geometry is not ``model``'s network."""
+        expected = TrackerConfig.for_model(model)
+        names = (
+            "exemplar_size_px", "stride_px", "shape_scale_px", "search_padding_cells",
+        )  # fmt: skip
+        wrong = [
+            f"{n} {getattr(self, n)} (the network's: {getattr(expected, n)})"
+            for n in names
+            if getattr(self, n) != getattr(expected, n)
+        ]
+        if wrong:
+            raise ValueError(
+                "tracker config does not match the network: "
+                + ", ".join(wrong)
+                + " (build it with TrackerConfig.for_model)"
+            )

@@ -98,8 +98,11 @@ class InferenceModel:
             fold_batchnorm(net)
         net = net.to(device=device, dtype=self.dtype)
         net = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+        self.config = model.config
+        self.inference_defaults = dict(model.inference_defaults)
         self.packed = bool(
             packed
+            and not model.config.mobile  # the packed graph is the AlexNet network's
             and precision == "bf16"
             and device.type == "cpu"
             and cpu_supports_bf16()  # oneDNN's native bf16; elsewhere the plain graph

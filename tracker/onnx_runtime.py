@@ -1,10 +1,12 @@
 """SiamAPN as two ONNX graphs, and the tracker running them under ONNX Runtime.
 
 ``export_onnx`` writes ``siamapn_template.onnx`` (exemplar ``z`` 1x3x127x127 BGR 0..255 to
-the APN and head template kernels) and ``siamapn_search.onnx`` (search ``x`` 1x3x287x287
-and the two kernels to cls1, cls2, cls3, loc and the APN shape map), plus
-``siamapn_onnx.json`` (names, shapes, opset, the weights' SHA-256). The template branch
-runs once per target, the search graph once per frame: the same split as the torch path.
+the APN and head template kernels) and ``siamapn_search.onnx`` (search ``x``, 1x3x255x255
+for the mobile models and 1x3x287x287 for AlexNet, and the two kernels to cls1, cls2,
+cls3, loc and the APN shape map), plus ``siamapn_onnx.json`` (names, shapes, opset, the
+weights' SHA-256, the architecture and the tracker constants tuned with the weights). The
+template branch runs once per target, the search graph once per frame: the same split as
+the torch path.
 
 ``OnnxInferenceModel`` stands in for ``tracker.inference.InferenceModel`` inside
 :class:`tracker.SiamAPNTracker`, so crops, post-processing and the lost logic are the
@@ -23,9 +25,15 @@ import torch
 from torch import nn
 
 from tracker.errors import TrackerError
-from tracker.models import HeadOutputs, SiamAPN, TemplateFeatures
+from tracker.models import HeadOutputs, SiamAPN, SiamAPNConfig, TemplateFeatures
 
-__all__ = ["OnnxInferenceModel", "OnnxSiamAPN", "export_onnx"]
+__all__ = [
+    "OnnxInferenceModel",
+    "OnnxSiamAPN",
+    "export_onnx",
+    "onnx_inference_defaults",
+    "onnx_model_config",
+]
 
 TEMPLATE_ONNX = "siamapn_template.onnx"
 SEARCH_ONNX = "siamapn_search.onnx"
@@ -60,8 +68,10 @@ def export_onnx(model: SiamAPN, out_dir: Path, weights_sha256: str | None = None
     """Write the template and search graphs (fp32) and their description to ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     net = model.float().eval()
-    z = torch.rand(1, 3, 127, 127) * 255
-    x = torch.rand(1, 3, 287, 287) * 255
+    arch = model.config
+    ez, ex = arch.exemplar_size_px, arch.instance_size_px
+    z = torch.rand(1, 3, ez, ez) * 255
+    x = torch.rand(1, 3, ex, ex) * 255
     with torch.no_grad():
         apn_kernel, head_kernel = _Template(net)(z)
     kernels = ["apn_kernel", "head_kernel"]
@@ -77,14 +87,16 @@ def export_onnx(model: SiamAPN, out_dir: Path, weights_sha256: str | None = None
     meta = {
         "format": "siamfollow-siamapn-onnx",
         "opset": _OPSET,
-        "template": {"file": TEMPLATE_ONNX, "inputs": {"z": [1, 3, 127, 127]}, "outputs": kernels},
+        "template": {"file": TEMPLATE_ONNX, "inputs": {"z": [1, 3, ez, ez]}, "outputs": kernels},
         "search": {
             "file": SEARCH_ONNX,
-            "inputs": {"x": [1, 3, 287, 287], **{k: "from the template graph" for k in kernels}},
+            "inputs": {"x": [1, 3, ex, ex], **{k: "from the template graph" for k in kernels}},
             "outputs": outputs,
         },
         "pixels": "BGR 0..255, float32, NCHW",
         "weights_sha256": weights_sha256,
+        "model_config": arch.to_dict(),
+        "inference": dict(model.inference_defaults),
     }
     (out_dir / META_JSON).write_text(json.dumps(meta, indent=1) + "\n")
     return [out_dir / TEMPLATE_ONNX, out_dir / SEARCH_ONNX, out_dir / META_JSON]
@@ -92,6 +104,35 @@ def export_onnx(model: SiamAPN, out_dir: Path, weights_sha256: str | None = None
 
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _read_meta(onnx_dir: Path) -> dict[str, Any]:
+    path = Path(onnx_dir) / META_JSON
+    if not path.is_file():
+        raise TrackerError(f"{path}: not found (make it with: follow export onnx)")
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise TrackerError(f"{path}: unreadable ({exc})") from exc
+    if not isinstance(meta, dict):
+        raise TrackerError(f"{path}: not a siamfollow ONNX description")
+    return meta
+
+
+def onnx_model_config(onnx_dir: Path) -> SiamAPNConfig:
+    """The architecture the graphs of ``onnx_dir`` were exported from (the official one
+    for graphs whose description predates the field)."""
+    data = _read_meta(onnx_dir).get("model_config") or {}
+    try:
+        return SiamAPNConfig.from_dict(dict(data))
+    except (TypeError, ValueError) as exc:
+        raise TrackerError(f"{onnx_dir}: bad model_config in {META_JSON}: {exc}") from exc
+
+
+def onnx_inference_defaults(onnx_dir: Path) -> dict[str, Any]:
+    """The tracker constants tuned with the weights the graphs were exported from."""
+    data = _read_meta(onnx_dir).get("inference") or {}
+    return dict(data) if isinstance(data, dict) else {}
 
 
 class OnnxSiamAPN:
@@ -142,6 +183,8 @@ class OnnxInferenceModel:
 
     def __init__(self, onnx_dir: Path, threads: int = 2) -> None:
         self.net = OnnxSiamAPN(onnx_dir, threads)
+        self.config = onnx_model_config(onnx_dir)
+        self.inference_defaults = onnx_inference_defaults(onnx_dir)
 
     def to_input(self, crop: torch.Tensor) -> torch.Tensor:
         """The 1x3xHxW crop (uint8 or float) as the graphs take it: float32, contiguous."""

@@ -33,6 +33,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from tracker.models.backbone import AlexNet
 from tracker.models.correlation import xcorr_depthwise
 from tracker.models.heads import ClsAndLoc
 from tracker.models.siamapn import HeadOutputs, SiamAPN, TemplateFeatures
@@ -158,6 +159,8 @@ class PackedSiamAPN:
         _check_folded(net)
         self.net = net
         b, g, h = net.backbone, net.grader, net.new
+        if not isinstance(b, AlexNet):
+            raise TypeError("the packed graph is the AlexNet SiamAPN's")
         self._layer1 = _conv(b.layer1, 0, relu=True)
         self._pool1 = _at(b.layer1, 2, nn.MaxPool2d)
         self._layer2 = _conv(b.layer2, 0, relu=True)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tracker.anchors import SHAPE_SCALE, anchors_from_shape, decode_boxes
+from tracker.anchors import anchors_from_shape, decode_boxes
 from tracker.config import TrackerConfig
 
 __all__ = ["StepDecision", "combined_scores", "decide_step", "hanning_window", "penalties"]
@@ -81,7 +81,7 @@ def decide_step(
 
     Maps are for one sample: cls1/cls2 (2,S,S), cls3 (1,S,S), loc and shape (4,S,S).
     """
-    anchors = anchors_from_shape(shape, stride=config.stride_px, scale=SHAPE_SCALE)
+    anchors = anchors_from_shape(shape, stride=config.stride_px, scale=config.shape_scale_px)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         boxes = decode_boxes(loc, anchors)
         score = combined_scores(cls1, cls2, cls3, config)

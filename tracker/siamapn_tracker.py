@@ -52,17 +52,22 @@ class SiamAPNTracker:
         inference: Any = None,
     ) -> None:
         """``inference`` (e.g. ``tracker.onnx_runtime.OnnxInferenceModel``) replaces the
-        torch network built from ``model``: same crops, post-processing and lost logic."""
-        self.config = config or TrackerConfig()
+        torch network built from ``model``: same crops, post-processing and lost logic.
+        ``config`` defaults to :meth:`TrackerConfig.for_model` (the network's geometry and
+        the constants tuned with its weights); a config for another geometry is an error."""
         self.device = torch.device(device)
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise ValueError(f"device {self.device} requested but CUDA is not available")
+        network = inference if inference is not None else model
+        if network is None:
+            raise ValueError("SiamAPNTracker needs a model or an inference runtime")
+        self.config = config or TrackerConfig.for_model(network)
+        self.config.check_geometry(network)
         if inference is not None:
             self.precision = str(inference.precision)
             self._model = inference
         else:
-            if model is None:
-                raise ValueError("SiamAPNTracker needs a model or an inference runtime")
+            assert model is not None
             self.precision = resolve_precision(self.config.precision, self.device)
             self._model = InferenceModel(
                 model, self.precision, self.device, packed=self.config.packed_graph

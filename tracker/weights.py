@@ -14,10 +14,11 @@ fallback.
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from tracker.errors import CheckpointError
 
@@ -28,6 +29,7 @@ __all__ = [
     "RANDOM_WEIGHTS",
     "SHIPPED_WEIGHTS",
     "WeightsNotFoundError",
+    "inference_defaults",
     "load_weights",
     "resolve_weights",
     "shipped_weights_path",
@@ -65,6 +67,24 @@ def resolve_weights(weights: str | os.PathLike[str] | None) -> Path | None:
             "untrained weights that track nothing)"
         )
     return path
+
+
+@functools.lru_cache(maxsize=16)
+def _metadata_inference(path: str, mtime_ns: int) -> dict[str, Any]:
+    from tracker.checkpoint import INFERENCE_KEY, extract_state_dict, load_checkpoint_file
+
+    _, _, metadata = extract_state_dict(load_checkpoint_file(path))
+    inference = metadata.get(INFERENCE_KEY)
+    return dict(inference) if isinstance(inference, dict) else {}
+
+
+def inference_defaults(weights: str | os.PathLike[str] | None) -> dict[str, Any]:
+    """The tracker constants tuned with ``weights`` (``TrackerConfig`` field names), as
+    :func:`load_weights` would attach them; empty for random weights or a file without."""
+    path = resolve_weights(weights)
+    if path is None:
+        return {}
+    return dict(_metadata_inference(str(path), path.stat().st_mtime_ns))
 
 
 def load_weights(weights: str | os.PathLike[str] | None, device: str = "cpu") -> SiamAPN:

@@ -5,7 +5,6 @@ Both satisfy ``follow.app.tracking.FrameTracker`` (``init(frame, box)``, ``updat
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 from collections.abc import Callable
 from pathlib import Path
@@ -18,19 +17,18 @@ from follow.types import Frame
 __all__ = [
     "SiamAPNFrameTracker",
     "build_frame_tracker",
-    "siamapn_tracker_config",
+    "siamapn_overrides",
     "weights_identity",
 ]
 
 _log = logging.getLogger(__name__)
 
 
-def siamapn_tracker_config(config: SiamAPNTrackerConfig) -> Any:
-    """The ``tracker.TrackerConfig`` an app config's SiamAPN section describes."""
-    import tracker
-
+def siamapn_overrides(config: SiamAPNTrackerConfig) -> dict[str, Any]:
+    """The ``tracker.TrackerConfig`` fields an app config's SiamAPN section sets; the rest
+    come from the network and its weights (``TrackerConfig.for_model``)."""
     overrides: dict[str, Any] = {
-        "lost_score_threshold": config.lost_score,
+        "lost_score_threshold": config.resolved_lost_score(),
         "lost_after_frames": config.lost_after_frames,
     }
     if config.precision != "fp32":
@@ -45,7 +43,7 @@ def siamapn_tracker_config(config: SiamAPNTrackerConfig) -> Any:
         value = getattr(config, name)
         if value is not None:
             overrides[field] = value
-    return dataclasses.replace(tracker.TrackerConfig(), **overrides)
+    return overrides
 
 
 class SiamAPNFrameTracker:
@@ -54,17 +52,19 @@ class SiamAPNFrameTracker:
     def __init__(self, config: SiamAPNTrackerConfig) -> None:
         import tracker
 
-        settings = siamapn_tracker_config(config)
+        overrides = siamapn_overrides(config)
         if config.runtime == "onnxruntime":
             from tracker.onnx_runtime import OnnxInferenceModel
 
             assert config.onnx_dir is not None
             runtime = OnnxInferenceModel(config.onnx_dir)
+            settings = tracker.TrackerConfig.for_model(runtime, **overrides)
             self._tracker = tracker.SiamAPNTracker(None, settings, inference=runtime)
             return
         from tracker.weights import load_weights
 
         model = load_weights(config.weights, device=config.device)
+        settings = tracker.TrackerConfig.for_model(model, **overrides)
         self._tracker = tracker.SiamAPNTracker(model, settings, device=config.device)
 
     def init(self, frame: Frame, box_xywh_px: tuple[float, float, float, float]) -> None:

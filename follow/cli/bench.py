@@ -14,6 +14,7 @@ from typing import Any
 from follow.openmp_env import apply_openmp_defaults
 
 DEFAULT_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+DEFAULT_NANOTRACK = DEFAULT_DATA.parent / "models" / "nanotrack" / "v2"
 
 
 def add_tracker_bench_options(parser: argparse.ArgumentParser) -> None:
@@ -36,15 +37,24 @@ def add_tracker_bench_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--weights",
-        help="checkpoint (default: the shipped weights/siamapn-sim.pt; 'random' for "
-        "untrained weights with valid anchors)",
+        help="checkpoint (default: the shipped checkpoint; 'random' for untrained AlexNet "
+        "weights with valid anchors)",
     )
+    parser.add_argument(
+        "--nanotrack-dir",
+        type=Path,
+        default=DEFAULT_NANOTRACK if DEFAULT_NANOTRACK.is_dir() else None,
+        help="NanoTrack v2 ONNX pair for OpenCV's TrackerNano, timed beside ours (default "
+        "../shared/models/nanotrack/v2 where it exists)",
+    )
+    parser.add_argument("--no-onnx", action="store_true", help="skip the ONNX Runtime mode")
     parser.add_argument("--no-official", action="store_true", help="skip the official modes")
     parser.add_argument("--no-cuda", action="store_true", help="skip the CUDA line")
     parser.add_argument(
         "--agreement",
         action="store_true",
-        help="also measure fast-vs-fp32 step-wise IoU on every frame of DATA/sot",
+        help="also measure bf16-vs-fp32 and ONNX-Runtime-vs-fp32 step-wise IoU on every "
+        "frame of DATA/sot",
     )
     parser.add_argument(
         "--data",
@@ -58,7 +68,9 @@ def register(subparsers: Any) -> None:
     """Add the ``bench`` subcommand with its ``tracker`` benchmark."""
     p = subparsers.add_parser("bench", help="run a benchmark and print its JSON line")
     benches = p.add_subparsers(dest="bench", metavar="BENCH", required=True)
-    tracker_parser = benches.add_parser("tracker", help="SiamAPN tracker speed")
+    tracker_parser = benches.add_parser(
+        "tracker", help="SiamAPN tracker speed beside the official procedure and NanoTrack v2"
+    )
     add_tracker_bench_options(tracker_parser)
     tracker_parser.set_defaults(handler=run_tracker_bench)
 

@@ -70,8 +70,8 @@ def _factories(args: argparse.Namespace) -> dict[str, Any]:
             from tracker.weights import load_weights
 
             model = load_weights(args.weights)
-            cfg = dataclasses.replace(
-                TrackerConfig(precision=args.precision), **_tracker_params(args.tracker_param)
+            cfg = TrackerConfig.for_model(
+                model, precision=args.precision, **_tracker_params(args.tracker_param)
             )
             out[name] = lambda m=model, c=cfg: SiamAPNTracker(m, c, device=args.device)
         elif name == "nanotrack":

@@ -158,7 +158,7 @@ def _build_tracker(args: argparse.Namespace) -> Any:
     if args.lost_score is not None:
         overrides["lost_score_threshold"] = args.lost_score
     try:
-        return SiamAPNTracker(model, TrackerConfig(**overrides), device=args.device)
+        return SiamAPNTracker(model, TrackerConfig.for_model(model, **overrides), args.device)
     except (ValueError, RuntimeError) as exc:
         raise TrackCliError(f"cannot set up the tracker: {exc}") from exc
 

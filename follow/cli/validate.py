@@ -21,7 +21,12 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("validate", help="SiamAPN on a training config's validation split")
     p.add_argument("--config", required=True, type=Path, help="configs/train/<name>.yaml")
     p.add_argument("--weights", default=None, help="weights (default: the shipped checkpoint)")
-    p.add_argument("--lost-score", type=float, default=0.8, help="threshold judged (0.8)")
+    p.add_argument(
+        "--lost-score",
+        type=float,
+        default=None,
+        help="threshold judged (default: the value calibrated with the weights)",
+    )
     p.add_argument("--frame-step", type=int, default=2, help="every Nth crop is a search (2)")
     p.add_argument("--precision", default="auto", choices=("fp32", "bf16", "auto"))
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
@@ -47,7 +52,7 @@ def _run(args: argparse.Namespace) -> int:
     except (TrainConfigError, DatasetError, TrackerError, OSError) as exc:
         print(f"follow validate: {exc}", file=sys.stderr)
         return 2
-    tracker_config = TrackerConfig(precision=args.precision)
+    tracker_config = TrackerConfig.for_model(model, precision=args.precision)
 
     def progress(done: int, total: int) -> None:
         if not args.no_progress:
@@ -64,7 +69,9 @@ def _run(args: argparse.Namespace) -> int:
     line = {
         "weights": str(args.weights or "shipped"),
         "sequences": [s.name for s in sequences],
-        **result.summary(args.lost_score),
+        **result.summary(
+            tracker_config.lost_score_threshold if args.lost_score is None else args.lost_score
+        ),
     }
     print(json.dumps(line))
     return 0

@@ -15,7 +15,7 @@ from follow.config.recorder import RecorderConfig
 from follow.config.safety import SafetyConfig
 from follow.config.sim import SimConfig
 from follow.config.source import SimSourceConfig, SourceConfig
-from follow.config.tracker import OracleTrackerConfig, TrackerBackendConfig
+from follow.config.tracker import OracleTrackerConfig, SiamAPNTrackerConfig, TrackerBackendConfig
 from follow.config.ui import UiConfig
 
 __all__ = ["AppConfig"]
@@ -74,11 +74,18 @@ class AppConfig(Section):
             )
         return self
 
+    def tracker_lost_score(self) -> float | None:
+        """The tracker's low-frame threshold: ``tracker.lost_score``, or for SiamAPN with
+        it unset the value calibrated with its weights; None for the oracle."""
+        if isinstance(self.tracker, SiamAPNTrackerConfig):
+            return self.tracker.resolved_lost_score()
+        return getattr(self.tracker, "lost_score", None)
+
     def effective_estimator(self) -> EstimatorConfig:
         """The estimator settings the run uses: a SiamAPN frame below ``tracker.lost_score``
         is a low frame (see ``tracker.lost_after_frames``) and never steers, whatever
         ``estimator.min_score`` says."""
-        lost_score = getattr(self.tracker, "lost_score", None)
+        lost_score = self.tracker_lost_score()
         if lost_score is None or lost_score <= self.estimator.min_score:
             return self.estimator
         return self.estimator.model_copy(update={"min_score": float(lost_score)})
@@ -86,7 +93,7 @@ class AppConfig(Section):
     def effective_safety(self) -> SafetyConfig:
         """The safety settings the run uses: a low SiamAPN frame (below ``tracker.lost_score``)
         never counts as a confident frame for engaging or regaining the target."""
-        lost_score = getattr(self.tracker, "lost_score", None)
+        lost_score = self.tracker_lost_score()
         if lost_score is None or lost_score <= self.safety.confirm_min_score:
             return self.safety
         return self.safety.model_copy(update={"confirm_min_score": float(lost_score)})

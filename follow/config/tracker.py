@@ -24,8 +24,8 @@ class SiamAPNTrackerConfig(Section):
     weights: Path | None = Field(
         default=None,
         description="Checkpoint file (ours or the official state_dict); relative: against "
-        "the config file's folder. Unset: the shipped weights/siamapn-sim.pt "
-        "(tracker.weights); 'random' gives untrained weights that track nothing.",
+        "the config file's folder. Unset: the shipped checkpoint (tracker.weights); "
+        "'random' gives untrained weights that track nothing.",
     )
     device: str = Field(
         default="cpu", min_length=1, description="torch device, e.g. 'cpu', 'cuda:0'."
@@ -51,8 +51,12 @@ class SiamAPNTrackerConfig(Section):
         "with fused ReLUs (the same network, faster; float32 GroupNorms); false: the plain "
         "module graph.",
     )
-    lost_score: float = Field(
-        default=0.3, ge=0.0, le=1.0, description="A best score below this is a low frame."
+    lost_score: float | None = Field(
+        default=None,
+        ge=0.0,
+        le=1.0,
+        description="A best score below this is a low frame; null: the value calibrated "
+        "with the weights (see resolved_lost_score).",
     )
     lost_after_frames: int = Field(
         default=3,
@@ -62,17 +66,41 @@ class SiamAPNTrackerConfig(Section):
         "frames in between are not used for the estimate.",
     )
     penalty_k: float | None = Field(
-        default=None, ge=0.0, le=1.0, description="Scale-change penalty; null: the tracker default."
+        default=None,
+        ge=0.0,
+        le=1.0,
+        description="Scale-change penalty; null: the value tuned with the weights.",
     )
     window_influence: float | None = Field(
-        default=None, ge=0.0, le=1.0, description="Cosine window weight; null: the tracker default."
+        default=None,
+        ge=0.0,
+        le=1.0,
+        description="Cosine window weight; null: the value tuned with the weights.",
     )
     size_lr: float | None = Field(
         default=None,
         ge=0.0,
         le=1.0,
-        description="Box size smoothing rate; null: the tracker default.",
+        description="Box size smoothing rate; null: the value tuned with the weights.",
     )
+
+    def resolved_lost_score(self) -> float:
+        """``lost_score``, or where it is null the threshold calibrated with the weights
+        (their ``inference`` metadata; the tracker's default for weights without one)."""
+        if self.lost_score is not None:
+            return self.lost_score
+        import tracker
+
+        if self.runtime == "onnxruntime" and self.onnx_dir is not None:
+            from tracker.onnx_runtime import onnx_inference_defaults
+
+            defaults = onnx_inference_defaults(self.onnx_dir)
+        else:
+            from tracker.weights import inference_defaults
+
+            defaults = inference_defaults(self.weights)
+        fallback = tracker.TrackerConfig().lost_score_threshold
+        return float(defaults.get("lost_score_threshold", fallback))
 
     @model_validator(mode="after")
     def _runtime_files(self) -> SiamAPNTrackerConfig:

@@ -101,17 +101,17 @@ class _Retracker:
     def __init__(
         self, settings: ReplaySettings, cursor: FrameCursor, flight_tracker: object
     ) -> None:
-        from follow.app.backends import siamapn_tracker_config
+        from follow.app.backends import siamapn_overrides
         from follow.config import SiamAPNTrackerConfig
 
         # A SiamAPN flight re-runs with its own inference and lost settings.
         flight_settings = (
-            siamapn_tracker_config(flight_tracker)
+            siamapn_overrides(flight_tracker)
             if isinstance(flight_tracker, SiamAPNTrackerConfig)
             else None
         )
         self.tracker = build_image_tracker(
-            settings.tracker, settings.weights, settings.device, tracker_config=flight_settings
+            settings.tracker, settings.weights, settings.device, overrides=flight_settings
         )
         self.cursor = cursor
         self.active = False

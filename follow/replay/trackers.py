@@ -4,7 +4,6 @@ OpenCV baseline from ``tracker.eval``. Each takes BGR images (``init(image, box)
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -19,13 +18,14 @@ def build_image_tracker(
     name: str,
     weights: Path | None = None,
     device: str = "cpu",
-    lost_score: float = 0.3,
-    tracker_config: Any = None,
+    lost_score: float | None = None,
+    overrides: dict[str, Any] | None = None,
 ) -> Any:
-    """A fresh tracker by name; ``siamapn`` needs ``weights``.
+    """A fresh tracker by name; ``siamapn`` runs ``weights`` (None: the shipped ones).
 
-    ``tracker_config`` (a ``tracker.TrackerConfig``) replaces the SiamAPN settings built
-    from ``lost_score`` (a replay of a SiamAPN flight passes the flight config's).
+    SiamAPN's settings are the network's and its weights' (``TrackerConfig.for_model``),
+    with ``lost_score`` where given, and ``overrides`` (``TrackerConfig`` fields: a
+    replay of a SiamAPN flight passes the flight config's) over both.
 
     ``untrained`` is SiamAPN with ``tracker.untrained`` weights: it exercises the whole
     path (a demo, a test), it tracks nothing in particular.
@@ -44,9 +44,11 @@ def build_image_tracker(
             from tracker.untrained import untrained_with_valid_anchors
 
             model = untrained_with_valid_anchors().to(device)
-        config = tracker_config or dataclasses.replace(
-            tracker.TrackerConfig(), lost_score_threshold=lost_score
-        )
+        fields: dict[str, Any] = {}
+        if lost_score is not None:
+            fields["lost_score_threshold"] = lost_score
+        fields.update(overrides or {})
+        config = tracker.TrackerConfig.for_model(model, **fields)
         return tracker.SiamAPNTracker(model, config, device=device)
     if name in ("mil", "kcf", "csrt"):
         from tracker.eval.baselines import ContribTrackerMissingError, OpenCVTracker

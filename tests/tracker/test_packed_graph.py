@@ -78,10 +78,12 @@ def test_packed_bf16_tracker_steps_as_the_plain_bf16_tracker() -> None:
 
 
 def test_the_app_config_reaches_the_tracker() -> None:
-    from follow.app.backends import siamapn_tracker_config
+    from follow.app.backends import siamapn_overrides
     from follow.config import SiamAPNTrackerConfig
 
-    on = siamapn_tracker_config(SiamAPNTrackerConfig(precision="bf16"))
-    off = siamapn_tracker_config(SiamAPNTrackerConfig(precision="bf16", packed_graph=False))
-    assert on.packed_graph and on.precision == "bf16"
-    assert not off.packed_graph and off.precision == "bf16"
+    on = siamapn_overrides(SiamAPNTrackerConfig(precision="bf16", lost_score=0.3))
+    off = siamapn_overrides(
+        SiamAPNTrackerConfig(precision="bf16", packed_graph=False, lost_score=0.3)
+    )
+    assert on.get("packed_graph", True) and on["precision"] == "bf16"
+    assert not off["packed_graph"] and off["precision"] == "bf16"

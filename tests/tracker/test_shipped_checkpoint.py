@@ -10,7 +10,7 @@ import pytest
 import torch
 
 import tracker
-from follow.app.backends import siamapn_tracker_config
+from follow.app.backends import siamapn_overrides
 from follow.cli import main as follow_main
 from follow.config import SiamAPNTrackerConfig, load_config
 from tracker.eval.runner import run_sequence
@@ -53,9 +53,10 @@ def test_shipped_checkpoint_stays_on_a_held_out_sim_target(tmp_path: Path) -> No
     seq = read_got10k_sequence(next(p for p in out.iterdir() if p.is_dir()))
     app_tracker = load_config(None).tracker
     assert isinstance(app_tracker, SiamAPNTrackerConfig)
-    settings = siamapn_tracker_config(app_tracker)  # what the app runs
+    overrides = siamapn_overrides(app_tracker)  # what the app runs
 
     def mean_iou(model: tracker.SiamAPN) -> float:
+        settings = tracker.TrackerConfig.for_model(model, **overrides)
         run = run_sequence("siamapn", lambda: tracker.SiamAPNTracker(model, settings), seq)
         return run.metrics.mean_iou
 

@@ -14,25 +14,34 @@ def _conv_gn_relu(c_in: int, c_out: int) -> list[nn.Module]:
     return [nn.Conv2d(c_in, c_out, 3, padding=1), nn.GroupNorm(32, c_out), nn.ReLU(inplace=True)]
 
 
-def _conv_bn_relu(channels: int) -> nn.Sequential:
+def _conv_bn_relu(c_in: int, c_out: int, padding: int = 0) -> nn.Sequential:
     return nn.Sequential(
-        nn.Conv2d(channels, channels, kernel_size=3),
-        nn.BatchNorm2d(channels),
+        nn.Conv2d(c_in, c_out, kernel_size=3, padding=padding),
+        nn.BatchNorm2d(c_out),
         nn.ReLU(inplace=True),
     )
 
 
 class ClsAndLoc(nn.Module):
-    """Fuses the layer-5 correlation with the APN map and predicts cls1/cls2/cls3/loc.
+    """Fuses the deep-level correlation with the APN map and predicts cls1/cls2/cls3/loc.
 
-    ``conv2`` acts on the template only (see :meth:`template_kernel`).
+    ``conv2`` acts on the template only (see :meth:`template_kernel`). ``in_channels`` is
+    the width of the deep backbone level (officially 256, the head width itself);
+    ``search_padding`` pads the search-side ``conv1`` as in :class:`tracker.models.apn.APN`.
     """
 
-    def __init__(self, channels: int = 256, apn_channels: int = 384) -> None:
+    def __init__(
+        self,
+        channels: int = 256,
+        apn_channels: int = 384,
+        in_channels: int | None = None,
+        search_padding: int = 0,
+    ) -> None:
         super().__init__()
         c = channels
-        self.conv1 = _conv_bn_relu(c)
-        self.conv2 = _conv_bn_relu(c)
+        c_in = channels if in_channels is None else in_channels
+        self.conv1 = _conv_bn_relu(c_in, c, search_padding)
+        self.conv2 = _conv_bn_relu(c_in, c)
         self.convloc = nn.Sequential(
             *_conv_gn_relu(c, c), *_conv_gn_relu(c, c), nn.Conv2d(c, 4, 3, padding=1)
         )
@@ -51,14 +60,16 @@ class ClsAndLoc(nn.Module):
                     nn.init.zeros_(m.bias)
 
     def template_kernel(self, z5: torch.Tensor) -> torch.Tensor:
-        """Template-side conv (``conv2``) on the template layer-5 map: 256x6x6 -> 256x4x4."""
+        """Template-side conv (``conv2``) on the template's deep map (official: the layer-5
+        map, 256x6x6 -> 256x4x4)."""
         out: torch.Tensor = self.conv2(z5)
         return out
 
     def forward(
         self, x5: torch.Tensor, kernel: torch.Tensor, apn_corr: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Return (cls1, cls2, cls3, loc) maps, each 21x21, for search layer-5 map ``x5``."""
+        """Return the (cls1, cls2, cls3, loc) maps for the search deep map ``x5`` (official:
+        each 21x21)."""
         corr = xcorr_depthwise(self.conv1(x5), kernel)
         fused = torch.cat((self.resize(corr), self.conv_offset(apn_corr)), dim=1)
         feat = self.add(self.relu(fused))

@@ -22,6 +22,8 @@ from tracker.train.sampler import SamplerConfig
 
 __all__ = [
     "LAYERS",
+    "MOBILE_LAYERS",
+    "Architecture",
     "BackboneSchedule",
     "ModelInit",
     "OptimConfig",
@@ -34,6 +36,7 @@ __all__ = [
 ]
 
 LAYERS = ("layer1", "layer2", "layer3", "layer4", "layer5")
+MOBILE_LAYERS = tuple(f"features.{i}" for i in range(10))
 
 
 @dataclass(frozen=True)
@@ -52,10 +55,17 @@ class SourceConfig:
 
 @dataclass(frozen=True)
 class TeacherConfig:
-    """A real-trained teacher's response distilled into cls1 and cls2 (training only)."""
+    """A real-trained teacher's response distilled into cls1 and cls2 (training only).
 
-    type: Literal["nanotrack_v2"] = "nanotrack_v2"
+    ``nanotrack_v2``: NanoTrack v2's ONNX pair under OpenCV in the loader workers, on its
+    own backbone (any student). ``nanotrack_v2_head``: its head in PyTorch on the student's
+    own backbone maps (the ``nanotrack_v2`` mobile backbone; ``weights`` is
+    ``nanotrackv2.pth``); while the student's backbone trains, on a frozen copy of it.
+    """
+
+    type: Literal["nanotrack_v2", "nanotrack_v2_head"] = "nanotrack_v2"
     model_dir: str = "../shared/models/nanotrack/v2"  # the ONNX pair OpenCV's TrackerNano loads
+    weights: str = "../shared/models/nanotrack/v2/nanotrackv2.pth"  # nanotrack_v2_head
     weight: float = 1.0  # of the distillation term beside the hard-label losses
 
 
@@ -84,10 +94,24 @@ class OptimConfig:
 
 @dataclass(frozen=True)
 class BackboneSchedule:
-    """Backbone frozen (BN in eval mode) before ``unfreeze_epoch``, then these layers train."""
+    """Backbone frozen (BN in eval mode) before ``unfreeze_epoch``, then these layers train.
+
+    Layer names: ``layer1`` .. ``layer5`` for AlexNet, ``features.0`` .. ``features.9`` for
+    the mobile backbones (``features.0`` is the stem).
+    """
 
     unfreeze_epoch: int = 10
     trainable_layers: tuple[str, ...] = ("layer3", "layer4", "layer5")
+
+
+@dataclass(frozen=True)
+class Architecture:
+    """The network to build (``tracker.SiamAPNConfig``; the defaults are the official one)."""
+
+    backbone: Literal["alexnet", "nanotrack_v2", "nanotrack_v3"] = "alexnet"
+    apn_channels: int = 384
+    head_channels: int = 256
+    shallow_block: int = 6  # mobile backbones: the block whose output feeds the APN
 
 
 @dataclass(frozen=True)
@@ -95,7 +119,9 @@ class ModelInit:
     """Where the weights start: random, a full checkpoint, or a pretrained backbone file."""
 
     weights: str | None = None  # siamfollow or official SiamAPN checkpoint
-    pretrained_backbone: str | None = None  # state_dict with layerN.M.* (or backbone.*) keys
+    # state_dict with layerN.M.* keys, or any file with backbone.* keys (nanotrackv2.pth)
+    pretrained_backbone: str | None = None
+    architecture: Architecture = field(default_factory=Architecture)
 
 
 @dataclass(frozen=True)
@@ -140,7 +166,8 @@ class TrainConfig:
                 "must exceed exemplar_size_px by at least one stride",
             ),
         ]
-        bad_layers = [n for n in self.backbone.trainable_layers if n not in LAYERS]
+        layers = MOBILE_LAYERS if self.model.architecture.backbone != "alexnet" else LAYERS
+        bad_layers = [n for n in self.backbone.trainable_layers if n not in layers]
         checks.append((not bad_layers, "backbone.trainable_layers", f"unknown {bad_layers}"))
         for s in self.sources:
             checks.append(
@@ -162,6 +189,15 @@ class TrainConfig:
         checks.extend(self._validation_checks())
         if self.teacher is not None:
             checks.append((self.teacher.weight > 0, "teacher.weight", "must be > 0"))
+            checks.append(
+                (
+                    self.teacher.type != "nanotrack_v2_head"
+                    or self.model.architecture.backbone == "nanotrack_v2",
+                    "teacher.type",
+                    "nanotrack_v2_head runs on the student's maps: it needs "
+                    "model.architecture.backbone nanotrack_v2",
+                )
+            )
         for ok, name, why in checks:
             if not ok:
                 raise TrainConfigError(f"{name}: {why}")

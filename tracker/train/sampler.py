@@ -201,8 +201,8 @@ class PairSampler(Dataset[dict[str, torch.Tensor]]):
         dy = float(np.clip(_uniform(rng) * shift_px, -(patch - sy) / 2, (patch - sy) / 2))
         # Shifting the window by +d moves the target by -d in the crop.
         window = CropWindow(x + w / 2 + dx * unit, y + h / 2 + dy * unit, sx * unit, sy * unit)
-        b, g, r = (float(v) for v in image.reshape(-1, 3).mean(axis=0))
-        mean = (b, g, r)
+        b, g, r, _ = cv2.mean(image)  # the frame's mean colour, as the tracker pads
+        mean = (float(b), float(g), float(r))
         crop = crop_window(image, window, out_px, mean).astype(np.float32)
         crop = color_offset(crop, rng, photometric.color_std)
         crop = domain_randomise(crop, rng, photometric)

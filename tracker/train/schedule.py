@@ -7,9 +7,14 @@ from typing import Any
 import numpy as np
 from torch import nn
 
-from tracker.train.config import LAYERS, BackboneSchedule, OptimConfig
+from tracker.train.config import LAYERS, MOBILE_LAYERS, BackboneSchedule, OptimConfig
 
-__all__ = ["EpochLRSchedule", "apply_backbone_phase", "trainable_backbone_layers"]
+__all__ = [
+    "EpochLRSchedule",
+    "apply_backbone_phase",
+    "backbone_layer_names",
+    "trainable_backbone_layers",
+]
 
 
 class EpochLRSchedule:
@@ -45,13 +50,29 @@ def trainable_backbone_layers(schedule: BackboneSchedule, epoch: int) -> tuple[s
     return schedule.trainable_layers if epoch >= schedule.unfreeze_epoch else ()
 
 
+def backbone_layer_names(backbone: nn.Module) -> tuple[str, ...]:
+    """The freezable layers of ``backbone``: AlexNet's ``layerN`` or the mobile ``features.N``."""
+    names = [n for n in LAYERS if hasattr(backbone, n)]
+    if names:
+        return tuple(names)
+    return tuple(n for n in MOBILE_LAYERS if _has_submodule(backbone, n))
+
+
+def _has_submodule(module: nn.Module, name: str) -> bool:
+    try:
+        module.get_submodule(name)
+    except AttributeError:
+        return False
+    return True
+
+
 def apply_backbone_phase(backbone: nn.Module, trainable: tuple[str, ...]) -> None:
     """Set ``requires_grad`` per layer and put frozen layers' BatchNorms in eval mode.
 
     Call after ``model.train()``: frozen layers keep their running statistics.
     """
-    for name in LAYERS:
-        layer = getattr(backbone, name)
+    for name in backbone_layer_names(backbone):
+        layer = backbone.get_submodule(name)
         on = name in trainable
         for p in layer.parameters():
             p.requires_grad = on

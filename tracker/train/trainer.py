@@ -23,13 +23,17 @@ from torch import nn
 from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader
 
-from tracker.checkpoint import load_siamapn, save_checkpoint
-from tracker.models import SiamAPN, build_siamapn
+from tracker.checkpoint import load_backbone_weights, load_siamapn, save_checkpoint
+from tracker.errors import CheckpointError
+from tracker.inference import fold_batchnorm
+from tracker.models import SiamAPN, SiamAPNConfig, build_siamapn
+from tracker.models.mobilenet import NanoTrackBackbone
 from tracker.train.config import TrainConfig, config_to_mapping
 from tracker.train.errors import TrainError
 from tracker.train.geometry import AnchorGrid, anchors_from_shape_map
 from tracker.train.labels import anchor_targets, static_targets
 from tracker.train.losses import LossBreakdown, siamapn_loss
+from tracker.train.nanotrack_teacher import TorchNanoTrackTeacher
 from tracker.train.progress import CsvLog, ProgressLine
 from tracker.train.runtime import (
     DistContext,
@@ -48,20 +52,31 @@ STATE_FORMAT = "siamfollow-train-state"
 _APN_SCALE_SEARCH_PX = 287  # D is always divided by 287 // 2, so weights run at 287
 
 
-def grid_for_search_size(search_px: int, exemplar_px: int = 127, stride_px: int = 8) -> AnchorGrid:
-    """Score-map layout for a search size: 21 cells at offset 63 for the official 287."""
-    size = (search_px - exemplar_px) // stride_px + 1
-    offset = search_px // 2 - stride_px * (size // 2)
-    return _ScaledGrid(search_px, stride_px, offset, size)
+def grid_for_search_size(
+    search_px: int, exemplar_px: int = 127, model: SiamAPNConfig | None = None
+) -> AnchorGrid:
+    """Score-map layout of ``model`` (the official one by default) for a search size.
+
+    21 cells at offset 63 for the official 287; 11 cells of 16 px at offset 47 for the
+    mobile models at 255. The APN scale stays the model's own (143 px officially) whatever
+    the search size, so the weights run unchanged at the model's native search crop.
+    """
+    arch = model or SiamAPNConfig()
+    stride = arch.stride_px
+    size = (search_px - exemplar_px) // stride + 1 + 2 * arch.search_padding
+    offset = search_px // 2 - stride * (size // 2)
+    return _ScaledGrid(search_px, stride, offset, size, arch.shape_scale_px)
 
 
 @dataclass(frozen=True)
 class _ScaledGrid(AnchorGrid):
-    """A grid whose APN scale stays the official 143 px whatever the search size."""
+    """A grid whose APN scale is the model's (143 px officially) whatever the search size."""
+
+    shape_scale_px: float = float(_APN_SCALE_SEARCH_PX // 2)
 
     @property
     def scale_px(self) -> float:
-        return float(_APN_SCALE_SEARCH_PX // 2)
+        return self.shape_scale_px
 
 
 @dataclass(frozen=True)
@@ -98,8 +113,9 @@ class Trainer:
         self.precision = resolve_precision(config.precision, self.device)
         if config.threads > 0:
             torch.set_num_threads(config.threads)
+        arch = SiamAPNConfig(**dataclasses.asdict(config.model.architecture))
         self.grid = grid_for_search_size(
-            config.sampler.search_size_px, config.sampler.exemplar_size_px
+            config.sampler.search_size_px, config.sampler.exemplar_size_px, arch
         )
         self.sampler = PairSampler(
             sources if sources is not None else build_sources(config, self.base_dir),
@@ -109,9 +125,12 @@ class Trainer:
             teacher=self._teacher_factory(),
         )
         torch.manual_seed(config.seed)
-        self.model: SiamAPN = build_siamapn()
+        self.model: SiamAPN = build_siamapn(arch)
         self._init_weights()
         self.model.to(self.device)
+        self.teacher_backbone: NanoTrackBackbone | None = None
+        self._frozen_backbone: nn.Module | None = None
+        self.head_teacher = self._head_teacher()
 
         self.schedule = EpochLRSchedule(config.optim, config.epochs)
         self.global_batch = config.batch_size * self.dist.world_size
@@ -132,9 +151,20 @@ class Trainer:
         init = self.cfg.model
         weights = self.cfg.resolve(init.weights, self.base_dir)
         if weights is not None:
-            self.model.load_state_dict(load_siamapn(weights).state_dict())
+            start = load_siamapn(weights)
+            if start.config != self.model.config:
+                raise TrainError(
+                    f"{weights}: the weights are a {start.config} network, the config asks "
+                    f"for {self.model.config} (model.architecture)"
+                )
+            self.model.load_state_dict(start.state_dict())
         backbone = self.cfg.resolve(init.pretrained_backbone, self.base_dir)
-        if backbone is not None:
+        if backbone is not None and self.model.config.mobile:
+            try:
+                load_backbone_weights(self.model.backbone, backbone)
+            except CheckpointError as exc:
+                raise TrainError(str(exc)) from exc
+        elif backbone is not None:
             state = torch.load(backbone, map_location="cpu", weights_only=True)
             state = state.get("state_dict", state)
             state = {
@@ -148,10 +178,28 @@ class Trainer:
                     f"unexpected {unexpected[:6]}"
                 )
 
+    def _head_teacher(self) -> TorchNanoTrackTeacher | None:
+        """NanoTrack v2's head on the student's maps (``nanotrack_v2_head``), or None."""
+        teacher = self.cfg.teacher
+        if teacher is None or teacher.type != "nanotrack_v2_head":
+            return None
+        weights = self.cfg.resolve(teacher.weights, self.base_dir)
+        assert weights is not None
+        g = self.grid
+        centres = g.stride_px * np.arange(g.size) + g.offset_px
+        head = TorchNanoTrackTeacher(weights, centres, self.cfg.sampler.search_size_px)
+        # the backbone the teacher was trained with, for when the student's trains
+        self.teacher_backbone = NanoTrackBackbone("v2", self.model.config.shallow_block)
+        load_backbone_weights(self.teacher_backbone, weights)
+        self.teacher_backbone.eval().to(self.device)
+        for p in self.teacher_backbone.parameters():
+            p.requires_grad = False
+        return head.to(self.device)
+
     def _teacher_factory(self) -> Callable[[], NanoTrackTeacher] | None:
         """Builds the teacher where the pairs are made (each loader worker); checked now."""
         teacher = self.cfg.teacher
-        if teacher is None:
+        if teacher is None or teacher.type != "nanotrack_v2":
             return None
         model_dir = self.cfg.resolve(teacher.model_dir, self.base_dir)
         assert model_dir is not None
@@ -176,6 +224,7 @@ class Trainer:
         if trainable == self.phase:
             return
         self.phase = trainable
+        self._frozen_backbone = None  # rebuilt from the current weights when next frozen
         self._set_modes()
         o = self.cfg.optim
         groups: list[dict[str, Any]] = []
@@ -211,23 +260,55 @@ class Trainer:
         template = batch["template"].to(self.device, non_blocking=True).float()
         search = batch["search"].to(self.device, non_blocking=True).float()
         box = batch["box"].to(self.device, non_blocking=True).float()
+        frozen = not self.phase  # the whole backbone is frozen: its maps need no graph
+        teacher_fg = None
         with autocast_context(self.device, self.precision):
-            outputs = self.net(template, search)
+            maps = None
+            if frozen:
+                maps = self._frozen_maps(template, search)
+            if self.head_teacher is not None:
+                if maps is not None:
+                    teacher_maps = (maps[0][1], maps[1][1])
+                else:
+                    bb = self.teacher_backbone
+                    assert bb is not None
+                    with torch.no_grad():
+                        teacher_maps = (bb(template)[1], bb(search)[1])
+                teacher_fg = self.head_teacher(*teacher_maps)
+            outputs = self.net(template, search, maps)
         gen = self._label_generator(step)
         anchors = anchors_from_shape_map(outputs.shape, self.grid)
         negative = batch["negative"].to(self.device)
         static = static_targets(box, self.grid, gen, self.cfg.labels, negative)
         anchor = anchor_targets(anchors, box, self.grid, gen, self.cfg.labels, negative)
         losses = siamapn_loss(outputs, static, anchor, anchors, self.cfg.loss)
-        if self.cfg.teacher is None or "teacher_fg" not in batch:
+        if teacher_fg is None and "teacher_fg" in batch:
+            teacher_fg = batch["teacher_fg"]
+        if self.cfg.teacher is None or teacher_fg is None:
             return losses
-        target = batch["teacher_fg"].to(self.device)
+        target = teacher_fg.to(self.device).float()
         distill = distillation_loss(outputs.cls1, target) + distillation_loss(outputs.cls2, target)
         return dataclasses.replace(
             losses,
             total=losses.total + self.cfg.teacher.weight * distill,
             distill=distill.detach(),
         )
+
+    def _frozen_maps(
+        self, template: torch.Tensor, search: torch.Tensor
+    ) -> tuple[tuple[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]:
+        """Backbone maps of a frozen backbone: no graph, BatchNorm folded, channels-last
+        (the same function as the backbone's eval mode, computed about twice as fast)."""
+        if self._frozen_backbone is None:
+            net = fold_batchnorm(copy.deepcopy(self.model.backbone).eval())
+            self._frozen_backbone = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+            for p in self._frozen_backbone.parameters():
+                p.requires_grad = False
+        net = self._frozen_backbone
+        with torch.no_grad():
+            z = net(template.contiguous(memory_format=torch.channels_last))
+            x = net(search.contiguous(memory_format=torch.channels_last))
+        return (z, x)
 
     def train_step(self, batch: dict[str, torch.Tensor]) -> StepResult:
         """One SGD step on ``batch``; skipped when the loss or the gradient is not finite.
