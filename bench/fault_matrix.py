@@ -5,9 +5,10 @@
 Each fault is its own closed-loop sim flight (real MAVSDK core, the sim vehicle process, a
 mosquitto on a free loopback port: needs `apt-get install mosquitto`), about 20 s each.
 Columns: the fault, the expected safe state, the last motion command after the fault (s),
-the safe state reached after the fault (s), the retained state and reason read back from
-the broker, whether the recording holds the flight up to the fault, and motion commands
-after the safe state (0 expected).
+the safe state reached after the fault (s), a `follow run` process's exit after its signal
+(s), the retained state and reason read back from the broker (for a refusal: the exit
+status and the one line), whether the recording holds the flight up to the fault, and
+motion commands after the safe state (0 expected; for a refusal: arm or take-off commands).
 """
 
 from __future__ import annotations
@@ -26,8 +27,8 @@ sys.path.insert(0, str(REPO_ROOT))
 from tests.follow.faults import FAULTS, FaultOutcome, fly_with_fault  # noqa: E402
 from tests.follow.mosquitto import MosquittoBroker  # noqa: E402
 
-_HEADER = ["fault", "expected", "last motion (s)", "safe (s)", "retained state (reason)",
-           "recording to the fault", "motion after safe"]  # fmt: skip
+_HEADER = ["fault", "expected", "last motion (s)", "safe (s)", "exit (s)",
+           "retained state (reason)", "recording to the fault", "motion after safe"]  # fmt: skip
 
 
 def _table(outcomes: list[FaultOutcome]) -> str:

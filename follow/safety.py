@@ -262,6 +262,8 @@ class SafetySupervisor:
             return f"telemetry invalid: non-finite {tel.invalid}"
         if not tel.connected:
             return "flight link not connected"
+        if tel.link_conflict:
+            return f"second autopilot on the flight link: {tel.link_conflict}"
         if not tel.health_ok:
             return "vehicle not healthy"
         if not (tel.armed and tel.in_air):
@@ -340,6 +342,10 @@ class SafetySupervisor:
             yielded = self._modes.observe(telemetry.flight_mode)
         if not telemetry.connected:
             return self._link_lost(now_s)
+        if telemetry.link_conflict and self.state in _ENGAGED:  # whose telemetry is this?
+            return self._hold(
+                now_s, f"second autopilot on the flight link: {telemetry.link_conflict}"
+            )
         if telemetry.invalid and self.state in _ENGAGED:
             return self._hold(now_s, f"telemetry invalid: non-finite {telemetry.invalid}")
         mode = telemetry.flight_mode

@@ -146,6 +146,9 @@ class Telemetry:
     invalid: str = ""  # streams whose newest item was not finite ("attitude", "position")
     autopilot: str = ""  # "px4", "ardupilot" or "" (not yet known), from the heartbeat
     autopilot_mode: str = ""  # the autopilot's own mode name where the link reads it (GUIDED)
+    # A second autopilot on the link (two sources of the autopilot's ids, or its HEARTBEAT
+    # changing kind), naming both; empty while there is none. It stays until the link closes.
+    link_conflict: str = ""
 
     @property
     def height_m(self) -> float:

@@ -27,6 +27,7 @@ import logging
 import math
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -53,6 +54,7 @@ from follow.controller import FollowController
 from follow.deadman import DeadManSwitch
 from follow.estimator import TargetEstimator
 from follow.flight_link import FlightLinkError, MavsdkFlightLink
+from follow.flight_link.blocking import DaemonExecutor
 from follow.frame_time import monotonic_of
 from follow.lost_search import lost_target_pixel
 from follow.mqtt.commands import CancelCommand, SelectCommand, SelectionKind
@@ -66,6 +68,7 @@ __all__ = ["AppOptions", "FollowApp"]
 _log = logging.getLogger(__name__)
 
 _MAX_FAULTS = 100  # the newest faults kept (fault_count counts them all)
+_FINAL_PUBLISH_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -121,6 +124,7 @@ class FollowApp:
         self._video: AnnotatedVideoWriter | None = None
         self._start_s = clock()
         self._stop_reason = ""
+        self._force_stop = threading.Event()  # a second signal: the shutdown waits no longer
         self._block_next_tick_s = 0.0
         self._event_loop: asyncio.AbstractEventLoop | None = None
         self.sampler = summary.TrajectorySampler(self.metrics)
@@ -131,6 +135,7 @@ class FollowApp:
         self.ui: Any = None  # follow.operator_ui.OperatorServer when ui.enabled
         self._gcs_requests = 0
         self._recorder_fault = False
+        self._conflict_reported = False
         self._fault_logged_s: dict[str, float] = {}
 
     # ---- test and operator hooks -----------------------------------------------------
@@ -144,6 +149,16 @@ class FollowApp:
         if not self.stop_event.is_set():
             self._stop_reason = reason
             self.stop_event.set()
+
+    def _on_signal(self, name: str) -> None:
+        """The first SIGINT or SIGTERM stops the run safely; a second ends the shutdown's
+        waits at once (the recording is still closed)."""
+        if self.stop_event.is_set():
+            if not self._force_stop.is_set():
+                _log.warning("%s again: ending the shutdown now", name)
+            self._force_stop.set()
+            return
+        self.request_stop(f"signal {name}")
 
     @property
     def state(self) -> FollowState:
@@ -161,6 +176,9 @@ class FollowApp:
     async def run(self) -> dict[str, Any]:
         """Open everything, follow until stopped, shut down safely; the summary."""
         self._event_loop = asyncio.get_running_loop()
+        # Blocking calls (MAVSDK's among them) on daemon threads: one that never returns
+        # must not keep the process from exiting after a signal.
+        self._event_loop.set_default_executor(DaemonExecutor(max_workers=16, name="app-call"))
         switch_interval_s = sys.getswitchinterval()
         sys.setswitchinterval(min(switch_interval_s, GIL_SWITCH_INTERVAL_S))
         try:
@@ -208,13 +226,14 @@ class FollowApp:
         return self._finish()
 
     async def _publish_final_state(self) -> None:
-        """The state after the shutdown (its transitions), before the link says offline."""
+        """The state after the shutdown (its transitions), before the link says offline;
+        given up after ``_FINAL_PUBLISH_S`` (a broker that stopped answering)."""
         if self.mqtt is None or not self.mqtt.connected:
             return
         try:
-            await self.mqtt.publish_state(self.state_dict())
+            await asyncio.wait_for(self.mqtt.publish_state(self.state_dict()), _FINAL_PUBLISH_S)
         except Exception as exc:  # a failing broker must not spoil the shutdown
-            _log.warning("final state not published: %s", exc)
+            _log.warning("final state not published: %s", exc or type(exc).__name__)
 
     async def _open(self, stack: contextlib.AsyncExitStack) -> None:
         cfg = self.config
@@ -378,20 +397,31 @@ class FollowApp:
         link = self.link
         settled = FlightMode.OFFBOARD if link.autopilot == "ardupilot" else FlightMode.HOLD
         with contextlib.suppress(TimeoutError):
-            await self._wait_for(lambda: link.telemetry().flight_mode == settled, 5.0)
+            await self._wait_for(
+                lambda: link.telemetry().flight_mode == settled, self.clock() + 5.0
+            )
 
     async def _shutdown_flight(self) -> None:
-        """Disengage, then hold or land as configured; never raises."""
+        """Disengage, then hold or land as configured; never raises.
+
+        Every wait is bounded by ``flight.shutdown_timeout_s`` and ends at once when the
+        vehicle is gone (silent for ``safety.telemetry_timeout_s``) or on a second signal.
+        """
         now = self.clock()
+        deadline_s = now + self.config.flight.shutdown_timeout_s
         why = f"shutdown: {self._stop_reason}" if self._stop_reason else "shutdown"
         decision = self.supervisor.disengage(now, why)
         self.record_operator("disengage", now, reason="shutdown")
         try:
-            await self._execute(list(decision.actions))
+            await self._bounded(self._execute(list(decision.actions)), deadline_s)
             self._drain_transitions()
             link = self.link
             assert link is not None
             tel = link.telemetry()
+            if self._vehicle_gone():
+                _log.info("shutdown: the vehicle is gone (silent %.1f s): nothing to command",
+                          link.silent_s())  # fmt: skip
+                return
             if not tel.connected or not tel.in_air:
                 return
             if not link.may_command_mode:  # the pilot's, a ground station's or a failsafe's
@@ -400,20 +430,56 @@ class FollowApp:
                 return
             if self.config.flight.land_on_exit and self.config.flight.allow_takeoff:
                 _log.info("landing")
-                await link.land()
-                # ArduCopter lands at 0.5 m/s below 10 m (LAND_SPEED): allow for the height.
-                timeout_s = max(40.0, 15.0 + 2.5 * max(0.0, tel.height_m))
-                await self._wait_for(lambda: not link.telemetry().in_air, timeout_s)
+                await self._bounded(link.land(), deadline_s)
+                await self._wait_for(lambda: not link.telemetry().in_air, deadline_s)
             elif tel.flight_mode == FlightMode.OFFBOARD:
-                await link.hold()
+                await self._bounded(link.hold(), deadline_s)
         except (FlightLinkError, TimeoutError, AssertionError) as exc:
             self._fault("shutdown", str(exc))
 
-    async def _wait_for(self, predicate: Callable[[], bool], timeout_s: float) -> None:
-        deadline = self.clock() + timeout_s
+    def _vehicle_gone(self) -> bool:
+        """The vehicle sent nothing for ``safety.telemetry_timeout_s`` (or the link is down)."""
+        link = self.link
+        if link is None:
+            return True
+        timeout_s = self.config.safety.telemetry_timeout_s
+        return link.silent_s() > timeout_s or not link.telemetry().connected
+
+    def _shutdown_over(self) -> str | None:
+        """Why the shutdown's waits should end now, or None."""
+        if self._force_stop.is_set():
+            return "a second signal"
+        if self._vehicle_gone():
+            return "the vehicle is gone"
+        return None
+
+    async def _bounded(self, step: Any, deadline_s: float) -> Any:
+        """Await one shutdown step until ``deadline_s``, the vehicle's loss or a second
+        signal, whichever comes first (TimeoutError then)."""
+        task = asyncio.ensure_future(step)
+        try:
+            while not task.done():
+                over = self._shutdown_over()
+                remaining = deadline_s - self.clock()
+                if over is not None or remaining <= 0:
+                    task.cancel()
+                    raise TimeoutError(f"shutdown step abandoned: {over or 'timeout'}")
+                await asyncio.wait({task}, timeout=min(0.1, remaining))
+            return task.result()
+        finally:
+            if not task.done():
+                task.cancel()
+
+    async def _wait_for(self, predicate: Callable[[], bool], deadline_s: float) -> None:
+        """Wait until ``predicate`` holds; TimeoutError at ``deadline_s``, when the vehicle
+        is gone or on a second signal, saying which."""
+        start = self.clock()
         while not predicate():
-            if self.clock() > deadline:
-                raise TimeoutError(f"condition not met in {timeout_s} s")
+            over = self._shutdown_over()
+            if over is not None:
+                raise TimeoutError(f"stopped waiting after {self.clock() - start:.1f} s: {over}")
+            if self.clock() > deadline_s:
+                raise TimeoutError(f"condition not met in {deadline_s - start:.1f} s")
             await asyncio.sleep(0.05)
 
     # ---- the control loop ------------------------------------------------------------
@@ -455,6 +521,9 @@ class FollowApp:
         self.speed_ratio.observe(tel, live.telemetry, live.command, flying_ours)
         self.controller.set_vehicle_speed_ratio(self.speed_ratio.ratio)
         live.telemetry = tel
+        if tel.link_conflict and not self._conflict_reported:
+            self._conflict_reported = True  # published and recorded once; it stays
+            self._fault("flight link", tel.link_conflict)
         actions += sup.on_telemetry(tel, now)
         frame = self.pump.latest if self.pump else None
         if frame is not None and frame.t_capture_s > live.last_frame_s:
@@ -806,7 +875,7 @@ class FollowApp:
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             with contextlib.suppress(NotImplementedError, RuntimeError):
-                loop.add_signal_handler(sig, self.request_stop, f"signal {sig.name}")
+                loop.add_signal_handler(sig, self._on_signal, sig.name)
 
     def _write_annotated(self, frame: Frame) -> None:
         if self._video is None:

@@ -57,7 +57,11 @@ class SimVehicleProcess:
     def __enter__(self) -> SimVehicleProcess:
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(_REPO_ROOT), env.get("PYTHONPATH")]))
-        self.proc = subprocess.Popen(self.args, env=env, stdin=subprocess.DEVNULL)
+        # Its own session: a Ctrl-C in the terminal reaches the app alone, which lands the
+        # vehicle and then stops it, in that order.
+        self.proc = subprocess.Popen(
+            self.args, env=env, stdin=subprocess.DEVNULL, start_new_session=True
+        )
         _log.info("sim vehicle started as process %d", self.proc.pid)
         return self
 

@@ -55,3 +55,10 @@ class FlightConfig(Section):
     land_on_exit: bool = Field(
         default=False, description="Land at shutdown (otherwise hold); only if allow_takeoff."
     )
+    shutdown_timeout_s: float = Field(
+        default=60.0,
+        ge=5.0,
+        le=600.0,
+        description="The longest a shutdown waits for the vehicle (landing, the final mode); "
+        "it ends at once when the vehicle is gone, and on a second SIGINT (s).",
+    )

@@ -3,11 +3,13 @@
 from follow.flight_link.errors import (
     FlightLinkClosedError,
     FlightLinkCommandError,
+    FlightLinkConflictError,
     FlightLinkConnectError,
     FlightLinkError,
     FlightLinkHealthError,
     FlightLinkNotAllowedError,
     FlightLinkOffboardError,
+    FlightLinkPortInUseError,
 )
 from follow.flight_link.mavsdk_link import MavsdkFlightLink
 from follow.flight_link.protocol import FlightLink
@@ -17,11 +19,13 @@ __all__ = [
     "FlightLink",
     "FlightLinkClosedError",
     "FlightLinkCommandError",
+    "FlightLinkConflictError",
     "FlightLinkConnectError",
     "FlightLinkError",
     "FlightLinkHealthError",
     "FlightLinkNotAllowedError",
     "FlightLinkOffboardError",
+    "FlightLinkPortInUseError",
     "MavsdkFlightLink",
     "TelemetryFold",
     "flight_mode_from_mavsdk",

@@ -5,11 +5,13 @@ from __future__ import annotations
 __all__ = [
     "FlightLinkClosedError",
     "FlightLinkCommandError",
+    "FlightLinkConflictError",
     "FlightLinkConnectError",
     "FlightLinkError",
     "FlightLinkHealthError",
     "FlightLinkNotAllowedError",
     "FlightLinkOffboardError",
+    "FlightLinkPortInUseError",
 ]
 
 
@@ -23,6 +25,14 @@ class FlightLinkConnectError(FlightLinkError):
 
 class FlightLinkHealthError(FlightLinkConnectError):
     """An autopilot answered but did not report healthy (position, home) in time."""
+
+
+class FlightLinkPortInUseError(FlightLinkConnectError):
+    """The UDP port the link would listen on is bound by another process."""
+
+
+class FlightLinkConflictError(FlightLinkConnectError):
+    """Two autopilots answer on the link (see ``follow.flight_link.sources``)."""
 
 
 class FlightLinkClosedError(FlightLinkError):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import ipaddress
 import json
 import logging
 import math
@@ -28,15 +29,20 @@ from mavsdk.plugins.offboard import Offboard, VelocityBodyYawspeed
 
 from follow.config import FlightConfig
 from follow.flight_link.ardupilot import COPTER_MODE_NAMES, ArduPilotHealth, flight_mode_from_copter
+from follow.flight_link.blocking import DaemonExecutor
 from follow.flight_link.errors import (
     FlightLinkClosedError,
     FlightLinkCommandError,
+    FlightLinkConflictError,
     FlightLinkConnectError,
     FlightLinkHealthError,
     FlightLinkNotAllowedError,
     FlightLinkOffboardError,
+    FlightLinkPortInUseError,
 )
+from follow.flight_link.sources import SourceWatch
 from follow.flight_link.telemetry_fold import TelemetryFold, flight_mode_from_mavsdk
+from follow.flight_link.udp_transport import PortInUseError, UdpTransport, udp_listen_address
 from follow.mode_authority import ModeAuthority, ModeCommand
 from follow.types import Telemetry, VelocityCommand
 
@@ -47,10 +53,15 @@ _log = logging.getLogger(__name__)
 _RATE_PROBE_S = 1.0  # how long the stream rates are measured before asking for more
 
 _EXIT_STEP_TIMEOUT_S = 3.0
+# A source that sent nothing for this long is gone (an autopilot streams telemetry at tens
+# of Hz): a rebooted one, back from a new port, is then no second autopilot.
+_SOURCE_STALE_S = 1.5
+_CONFLICT_WATCH_S = 2.5  # listened for a second autopilot before flight: two heartbeats
 _RESUBSCRIBE_S = (0.2, 0.5, 1.0, 2.0)  # back-off between re-subscriptions of an ended stream
 
 
 _logs_routed = False
+_EXPECTED_RAW_NOTICE = "No raw connection available"
 
 
 def route_mavsdk_logs() -> None:
@@ -69,6 +80,9 @@ def route_mavsdk_logs() -> None:
     }
 
     def forward(level: LogLevel, message: str, file: str | None, line: int) -> bool:
+        if message.startswith(_EXPECTED_RAW_NOTICE):  # the link subscribes, then connects
+            logger.debug("%s", message)
+            return True
         logger.log(levels.get(level, logging.INFO), "%s", message)
         return True
 
@@ -148,6 +162,9 @@ class MavsdkFlightLink:
         self._tasks: list[asyncio.Task[None]] = []
         self._offboard_active = False
         self.modes = ModeAuthority()
+        self._sources: SourceWatch | None = None
+        self._transport: UdpTransport | None = None
+        self._calls = DaemonExecutor()
         self.stream_restarts = 0
         self.connect_attempts = 0
         self.mavsdk_instances_created = 0
@@ -189,10 +206,10 @@ class MavsdkFlightLink:
             self.connect_attempts += 1
             mavsdk = self._new_mavsdk()
             try:
-                await mavsdk.add_any_connection(cfg.url)
-            except MavsdkError as exc:
+                await self._add_connection(mavsdk)
+            except BaseException:
                 self._destroy_mavsdk(mavsdk)
-                raise FlightLinkConnectError(f"connection {cfg.url!r} refused: {exc}") from exc
+                raise
             try:
                 system = await mavsdk.first_autopilot(timeout_s=cfg.connect_timeout_s)
             except BaseException:
@@ -231,13 +248,14 @@ class MavsdkFlightLink:
             self.modes.use_ardupilot()
             self._direct = MavlinkDirectAsync(self._system)
         self._start_streams()
-        if not self.require_health:
-            return
         try:
+            await self._watch_for_a_second_autopilot()
+            if not self.require_health:
+                return
             healthy = await self.wait_telemetry(
                 lambda t: not self._missing_for_flight(t), cfg.health_timeout_s
             )
-        except BaseException:  # cancelled while waiting: release everything
+        except BaseException:  # cancelled while waiting, or a conflict: release everything
             await self.close()
             raise
         if not healthy:
@@ -248,13 +266,87 @@ class MavsdkFlightLink:
                 f"no {missing}"
             )
 
+    async def _add_connection(self, mavsdk: Mavsdk) -> None:
+        """Connect ``mavsdk`` to the URL: a listening UDP URL through the link's own
+        transport (``follow.flight_link.udp_transport``), anything else through MAVSDK."""
+        url = self.config.url
+        listen = udp_listen_address(url)
+        if listen is None:
+            try:
+                await mavsdk.add_any_connection(url)
+            except MavsdkError as exc:
+                raise FlightLinkConnectError(f"connection {url!r} refused: {exc}") from exc
+            return
+        try:
+            ipaddress.ip_address(listen[0])
+        except ValueError as exc:  # MAVSDK's rule for its UDP URLs, kept
+            raise FlightLinkConnectError(
+                f"connection {url!r} refused: the host must be an IP address, not {listen[0]!r}"
+            ) from exc
+        self._sources = SourceWatch(_SOURCE_STALE_S, on_conflict=self._on_conflict)
+        transport = UdpTransport(listen, self._sources, self._clock_s)
+        # The asyncio wrapper offers no raw-bytes calls: they are the blocking instance's.
+        raw = mavsdk._mavsdk
+        raw.subscribe_raw_bytes_to_be_sent(transport.send)
+        try:
+            await mavsdk.add_any_connection("raw://")
+            transport.open(raw.pass_received_raw_bytes)
+        except PortInUseError as exc:
+            raise FlightLinkPortInUseError(f"{url}: {exc.strerror}") from exc
+        except (MavsdkError, OSError) as exc:
+            transport.close()
+            raise FlightLinkConnectError(f"connection {url!r} refused: {exc}") from exc
+        if self._transport is not None:
+            self._transport.close()  # an earlier attempt's
+        self._transport = transport
+
+    def _on_conflict(self, conflict: str) -> None:
+        """From the transport's thread: a second autopilot on the link."""
+        self._fold.on_link_conflict(conflict)
+        _log.error("flight link %s: %s", self.config.url, conflict)
+
+    async def _watch_for_a_second_autopilot(self) -> None:
+        """Listen until each source has had time for two HEARTBEATs (about 2.5 s after the
+        first), so that a second autopilot already on the link is refused before flight."""
+        sources = self._sources
+        if sources is None:
+            return
+        deadline = sources.first_heartbeat_s() + _CONFLICT_WATCH_S
+        while not sources.conflict and self._clock_s() < deadline:
+            await asyncio.sleep(0.1)
+        if sources.conflict:
+            raise FlightLinkConflictError(f"{self.config.url}: {sources.conflict}")
+
+    @property
+    def transport(self) -> UdpTransport | None:
+        """The link's own UDP transport (a listening UDP URL), else None."""
+        return self._transport
+
+    @property
+    def conflict(self) -> str:
+        """A second autopilot on the link, naming both sources; empty while there is none."""
+        return self._sources.conflict if self._sources is not None else ""
+
+    def silent_s(self) -> float:
+        """Seconds since the autopilot last sent anything (its address's last datagram where
+        the link owns the transport, else the last telemetry item); infinite before it was
+        heard or once the link is closed."""
+        if self._mavsdk is None:
+            return math.inf
+        transport = self._transport
+        last = transport.last_heard_s() if transport is not None else self._fold.last_update_s
+        return self._clock_s() - last if last > 0.0 else math.inf
+
     async def close(self) -> None:
         """Stop offboard if we left it on, end the streams, destroy the ``Mavsdk`` instance.
 
         Offboard left on gets a zero setpoint, then is stopped (Hold) while the vehicle
         is in the mode the link set; in any other mode no mode is commanded.
         """
-        if self._offboard_active:
+        if self._offboard_active and self.silent_s() > _EXIT_STEP_TIMEOUT_S:
+            _log.info("vehicle silent for %.1f s: no zero setpoint or Hold at close",
+                      self.silent_s())  # fmt: skip
+        elif self._offboard_active:
             with contextlib.suppress(Exception):
                 await asyncio.wait_for(self.send(VelocityCommand.zero()), _EXIT_STEP_TIMEOUT_S)
             if self.modes.may_command:
@@ -289,6 +381,9 @@ class MavsdkFlightLink:
         return Mavsdk(config)
 
     def _destroy_mavsdk(self, mavsdk: Mavsdk) -> None:
+        if self._mavsdk is None and self._transport is not None:  # no bytes to a dead core
+            self._transport.close()
+            self._transport = None
         mavsdk.destroy()
         self.mavsdk_instances_destroyed += 1
 
@@ -505,7 +600,7 @@ class MavsdkFlightLink:
     async def _action_call(self, name: str, call: Callable[[Action], Any]) -> None:
         action = self._require(self._action)
         try:
-            await asyncio.get_running_loop().run_in_executor(None, call, action)
+            await asyncio.get_running_loop().run_in_executor(self._calls, call, action)
         except MavsdkError as exc:
             raise FlightLinkCommandError(name, _result_name(exc), str(exc)) from exc
 
@@ -578,7 +673,7 @@ class MavsdkFlightLink:
         setpoint = self._setpoint(command)
         try:
             await asyncio.get_running_loop().run_in_executor(
-                None, offboard.set_velocity_body, setpoint
+                self._calls, offboard.set_velocity_body, setpoint
             )
         except MavsdkError as exc:
             raise FlightLinkOffboardError("send", _result_name(exc), str(exc)) from exc
@@ -590,7 +685,7 @@ class MavsdkFlightLink:
         offboard = self._require(self._offboard)
         self.modes.grant(ModeCommand.OFFBOARD, self.telemetry().flight_mode)
         try:
-            await asyncio.get_running_loop().run_in_executor(None, offboard.start)
+            await asyncio.get_running_loop().run_in_executor(self._calls, offboard.start)
         except MavsdkError as exc:
             raise FlightLinkOffboardError("start_offboard", _result_name(exc), str(exc)) from exc
         self._offboard_active = True
@@ -652,6 +747,6 @@ class MavsdkFlightLink:
         self._claim_mode(ModeCommand.HOLD)
         self._offboard_active = False
         try:
-            await asyncio.get_running_loop().run_in_executor(None, offboard.stop)
+            await asyncio.get_running_loop().run_in_executor(self._calls, offboard.stop)
         except MavsdkError as exc:
             raise FlightLinkOffboardError("stop_offboard", _result_name(exc), str(exc)) from exc

@@ -172,6 +172,11 @@ class TelemetryFold:
         """Health as the link judged the autopilot's own reports (ArduPilot)."""
         self._set(now_s, health_ok=bool(ok))
 
+    def on_link_conflict(self, conflict: str) -> None:
+        """A second autopilot on the link (see ``follow.flight_link.sources``)."""
+        with self._lock:
+            self._values["link_conflict"] = str(conflict)
+
     def on_connected(self, connected: bool, now_s: float) -> None:
         """The system's connection state; not telemetry, so ``last_update_s`` stays."""
         del now_s

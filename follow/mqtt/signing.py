@@ -35,12 +35,22 @@ __all__ = [
     "read_key_file",
     "sign_body",
     "signed_message",
+    "signed_when",
 ]
 
 AUTH_FIELD = "auth"
 MIN_KEY_BYTES = 32
 _NONCE_RE = re.compile(r"^[A-Za-z0-9_\-]{16,64}$")
 _SIG_RE = re.compile(r"^[0-9a-f]{64}$")
+
+
+def signed_when(age_s: float) -> str:
+    """A signature's time as an operator reads it: ``signed 121.3 s ago`` for a timestamp
+    in the past (``age_s`` > 0), ``signed 12.0 s in the future`` for one ahead of this
+    vehicle's clock."""
+    if age_s >= 0.0:
+        return f"signed {age_s:.1f} s ago"
+    return f"signed {-age_s:.1f} s in the future"
 
 
 class KeyFileError(ValueError):
@@ -119,7 +129,7 @@ class CommandVerifier:
         if abs(age) > self.max_age_s:
             return (
                 "stale",
-                f"signed {age:+.1f} s from now, outside command_max_age_s ({self.max_age_s:g} s)",
+                f"{signed_when(age)}, outside command_max_age_s ({self.max_age_s:g} s)",
             )
         # Kept for twice the window: a timestamp may lie up to max_age_s in the future.
         self._forget_before(now_s - 2.0 * self.max_age_s)

@@ -72,6 +72,8 @@ class FaultOutcome:
     recording_damaged_lines: int
     motion_after_safe: int
     notes: str = ""
+    exit_s: float | None = None  # a `follow run` process: its exit, from the signal (s)
+    recording_expected: bool = True  # False where the app refused before recording
 
     @property
     def recording_intact(self) -> bool:
@@ -80,13 +82,17 @@ class FaultOutcome:
 
     def row(self) -> list[str]:
         """One line of the matrix table."""
+        recording = (
+            "-" if not self.recording_expected else ("yes" if self.recording_intact else "NO")
+        )
         return [
             self.fault,
             self.expected,
             "-" if self.stop_s is None else f"{self.stop_s:.2f}",
             "-" if self.safe_s is None else f"{self.safe_s:.2f}",
+            "-" if self.exit_s is None else f"{self.exit_s:.2f}",
             f"{self.state_published} ({self.reason_published})",
-            "yes" if self.recording_intact else "NO",
+            recording,
             str(self.motion_after_safe),
         ]
 
@@ -124,6 +130,10 @@ class Fault:
     needs_gcs: bool = False
     safe_at_vehicle: bool = False  # judged by the vehicle's own setpoint log (the loop hangs)
     process_signal: int | None = None  # sent to a `follow run` process instead
+    to_group: bool = False  # the signal to the process group, as a terminal's Ctrl-C
+    vehicle_gone: bool = False  # the sim vehicle killed first, its link lost, then the signal
+    before_flight: bool = False  # the fault exists before `follow run` starts
+    max_exit_s: float | None = None  # a `follow run` process exits within this of the signal
 
 
 # ---- a UDP relay between the vehicle and the app, which can drop everything ------------
@@ -343,6 +353,43 @@ async def _disk_full(ctx: FaultContext) -> None:
         os.close(full)
 
 
+def _start_sim_vehicle(port: int) -> subprocess.Popen[bytes]:
+    """Another ``follow sim-vehicle`` sending to ``port``: a SITL left running."""
+    env = {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
+    return subprocess.Popen(
+        [sys.executable, "-m", "follow", "sim-vehicle", "--api-port", str(port),
+         "--gcs-port", "0", "--exit-with-parent", str(os.getpid())],
+        cwd=REPO_ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )  # fmt: skip
+
+
+async def _second_autopilot(ctx: FaultContext) -> None:
+    """A second sim vehicle starts sending to the app's port; the fault begins with its
+    first datagram there."""
+    link = ctx.app.link
+    assert link is not None and link.transport is not None
+    port = link.transport.address[1]
+    known = set(link.transport.first_heard())
+    ctx.extra["intruder"] = _start_sim_vehicle(port)
+
+    def intruder_heard() -> float | None:
+        new = {a: t for a, t in link.transport.first_heard().items() if a not in known}  # type: ignore[union-attr]
+        return min(new.values()) if new else None
+
+    await wait_until(lambda: intruder_heard() is not None, 30.0, "the second autopilot")
+    t = intruder_heard()
+    assert t is not None
+    ctx.t_fault = t
+
+
+async def _stop_second_autopilot(ctx: FaultContext) -> None:
+    proc = ctx.extra.pop("intruder", None)
+    if proc is not None:
+        proc.kill()
+        await asyncio.to_thread(proc.wait, 10.0)
+
+
 async def _no_inject(ctx: FaultContext) -> None:
     """The fault is a signal to a whole ``follow run`` process (``Fault.process_signal``)."""
 
@@ -426,6 +473,23 @@ FAULTS: dict[str, Fault] = {
             _no_inject, process_signal=signal.SIGKILL, max_safe_s=1.6,
         ),
         Fault(
+            "SIGINT to the process group", "the app alone gets it: Hold; exit 0; recording "
+            "complete", _no_inject, process_signal=signal.SIGINT, to_group=True,
+            max_exit_s=60.0,
+        ),
+        Fault(
+            "SIGTERM with the vehicle gone", "exit within 5 s; recording complete",
+            _no_inject, process_signal=signal.SIGTERM, vehicle_gone=True, max_exit_s=5.0,
+        ),
+        Fault(
+            "second autopilot in flight", "zero, HOLD: second autopilot on the link",
+            _second_autopilot, restore=_stop_second_autopilot,
+        ),
+        Fault(
+            "second autopilot before engage", "refused in one line, exit 2; no take-off",
+            _no_inject, before_flight=True, max_safe_s=30.0,
+        ),
+        Fault(
             "recorder disk full", "flight goes on; fault published", _disk_full,
             safe=_recorder_fault_published, flight_goes_on=True,
         ),
@@ -457,6 +521,8 @@ def _vehicle_moving(record: Any) -> bool:
 
 async def fly_with_fault(fault: Fault, broker: MosquittoBroker, tmp: Path) -> FaultOutcome:
     """Fly the sim, inject ``fault`` after 1 s of following, judge the app's answer."""
+    if fault.before_flight:
+        return await asyncio.to_thread(_conflict_before_flight, fault, tmp)
     if fault.process_signal is not None:
         return await asyncio.to_thread(_signal_flight, fault, broker, tmp)
     rec_dir = tmp / "recordings"
@@ -587,10 +653,19 @@ def _signal_flight(fault: Fault, broker: MosquittoBroker, tmp: Path) -> FaultOut
             time.sleep(0.2)
         else:
             raise AssertionError(f"follow run did not follow: {proc.stderr.read()[-2000:]}")  # type: ignore[union-attr]
+        if fault.vehicle_gone:  # the vehicle dies first; the app sees its link go
+            for child in _children(proc.pid):
+                os.kill(child, signal.SIGKILL)
+            time.sleep(2.0)
         t_fault = time.monotonic()
-        proc.send_signal(fault.process_signal)
+        if fault.to_group:  # as a terminal's Ctrl-C: the whole foreground group
+            os.killpg(proc.pid, fault.process_signal)
+        else:
+            proc.send_signal(fault.process_signal)
+        exit_s: float | None = None
         try:
-            proc.wait(timeout=60.0)
+            proc.wait(timeout=90.0)
+            exit_s = time.monotonic() - t_fault
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(timeout=10.0)
@@ -626,9 +701,11 @@ def _signal_flight(fault: Fault, broker: MosquittoBroker, tmp: Path) -> FaultOut
     )
     published = (
         state.get("state")
-        if availability == "online" or fault.process_signal == signal.SIGTERM
+        if availability == "online" or fault.process_signal in (signal.SIGTERM, signal.SIGINT)
         else f"availability {availability}"
     )
+    if fault.vehicle_gone:  # nobody is left to hold: the app's own state tells
+        safe_s = 0.0 if state.get("state") in ("HOLD", "TRACKING") else None
     return FaultOutcome(
         fault=fault.name,
         expected=fault.expected,
@@ -640,4 +717,60 @@ def _signal_flight(fault: Fault, broker: MosquittoBroker, tmp: Path) -> FaultOut
         recording_damaged_lines=rec.damaged_lines,
         motion_after_safe=late,
         notes=notes,
+        exit_s=exit_s,
+    )
+
+
+def _children(pid: int) -> list[int]:
+    """The child processes of ``pid`` (Linux ``/proc``)."""
+    found: list[int] = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(OSError):
+            found += [int(c) for c in (task / "children").read_text().split()]
+    return found
+
+
+# ---- a second autopilot on the link before `follow run` starts ---------------------------
+
+
+def _conflict_before_flight(fault: Fault, tmp: Path) -> FaultOutcome:
+    """A sim vehicle already sends to the port (a SITL left running) when ``follow run``
+    starts its own: the app must refuse in one line, exit 2, and never arm or take off."""
+    port = free_udp_port()
+    cmd_log = tmp / "cmd.csv"
+    intruder = _start_sim_vehicle(port)
+    env = {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
+    args = [
+        sys.executable, "-m", "follow", "run", "--out", str(tmp / "run"), "--no-status",
+        "--no-video", "--set", f"sim.api_port={port}",
+        "--set", f"flight.url=udpin://127.0.0.1:{port}", "--set", "tracker.type=oracle",
+        "--set", f"sim.vehicle_command_log={cmd_log}",
+    ]  # fmt: skip
+    try:
+        time.sleep(3.0)  # the stand-in is up and sending
+        t_start = time.monotonic()
+        run = subprocess.run(
+            args, cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=120.0
+        )
+        exit_s = time.monotonic() - t_start
+    finally:
+        intruder.kill()
+        intruder.wait(timeout=10.0)
+    lines = [line for line in run.stderr.splitlines() if line.startswith("follow run:")]
+    from_app = [c for c in read_command_log(cmd_log) if c.link == "api"] if cmd_log.exists() else []
+    arm_or_takeoff = [c for c in from_app if c.command in (400, 22)]  # ARM_DISARM, NAV_TAKEOFF
+    refused = run.returncode == 2 and len(lines) == 1 and "two autopilots" in lines[0]
+    return FaultOutcome(
+        fault=fault.name,
+        expected=fault.expected,
+        stop_s=0.0,
+        safe_s=exit_s if refused else None,
+        state_published=f"exit {run.returncode}",
+        reason_published=lines[0] if lines else run.stderr.strip()[-300:],
+        recording_ticks_before_fault=0,
+        recording_damaged_lines=0,
+        motion_after_safe=len(arm_or_takeoff),
+        notes=f"arm or take-off commands from the app: {len(arm_or_takeoff)}",
+        exit_s=exit_s,
+        recording_expected=False,
     )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -80,3 +81,21 @@ def test_follow_run_without_an_autopilot_exits_2_in_one_line() -> None:
     assert "Traceback" not in proc.stderr
     lines = [line for line in proc.stderr.splitlines() if line.startswith("follow run:")]
     assert len(lines) == 1 and "no autopilot on" in lines[0], proc.stderr[-2000:]
+
+
+def test_follow_run_on_a_port_another_process_holds_exits_2_in_one_line() -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other:  # another app, a router
+        other.bind(("127.0.0.1", 0))
+        port = other.getsockname()[1]
+        proc = _follow(
+            "run", "--duration", "5", "--no-video", "--no-status",
+            "--set", "sim.run_vehicle=false", "--set", f"flight.url=udpin://127.0.0.1:{port}",
+            timeout_s=120,
+        )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.startswith("follow run:")]
+    assert lines == [
+        f"follow run: udpin://127.0.0.1:{port}: UDP port {port} on 127.0.0.1 is already in use "
+        "by another process"
+    ], proc.stderr[-2000:]

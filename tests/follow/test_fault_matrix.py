@@ -9,6 +9,8 @@ bench/fault_matrix.py flies every fault and prints the table (docs/safety.md).""
 from __future__ import annotations
 
 import asyncio
+import re
+import signal
 from pathlib import Path
 
 import pytest
@@ -28,15 +30,27 @@ def test_fault_is_safe_within_its_bound(
     print(outcome)
     assert outcome.safe_s is not None, f"{name}: never reached its safe state"
     assert outcome.safe_s <= fault.max_safe_s, outcome
+    if fault.max_exit_s is not None:
+        assert outcome.exit_s is not None and outcome.exit_s <= fault.max_exit_s, outcome
+    if fault.before_flight:  # refused before any take-off, in one line naming both
+        assert outcome.state_published == "exit 2", outcome
+        both = r"two autopilots claim system 1 component 1: 127\.0\.0\.1:\d+ and 127\.0\.0\.1:\d+"
+        assert re.search(both, outcome.reason_published), outcome
+        assert outcome.motion_after_safe == 0, outcome  # no arm, no take-off
+        return
     if fault.process_signal is not None:  # judged at the vehicle and in what was left
         assert outcome.stop_s is not None and outcome.stop_s <= 1.0, outcome
         assert outcome.motion_after_safe == 0, outcome
         assert outcome.recording_intact, outcome
-        if name.startswith("SIGTERM"):
+        if fault.vehicle_gone:  # nobody left to hold; the app ends promptly all the same
+            assert "recording complete=True" in outcome.notes, outcome
+            assert "exit 0" in outcome.notes or "exit 1" in outcome.notes, outcome
+        elif fault.process_signal in (signal.SIGTERM, signal.SIGINT):
+            signal_name = signal.Signals(fault.process_signal).name
             assert "exit 0" in outcome.notes and "'HOLD'" in outcome.notes, outcome
             assert "recording complete=True" in outcome.notes, outcome
             assert outcome.state_published == "TRACKING", outcome  # the final state
-            assert outcome.reason_published.startswith("shutdown: signal SIGTERM"), outcome
+            assert outcome.reason_published.startswith(f"shutdown: signal {signal_name}"), outcome
         else:  # the broker's last will says the app is gone; the autopilot took over
             assert outcome.state_published == "availability offline", outcome
             assert "recording complete=False" in outcome.notes, outcome

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import os
 import time
 from pathlib import Path
@@ -51,6 +52,14 @@ def test_unsigned_wrong_and_stale_commands_are_refused(change: Any, kind: str) -
     assert refusal is not None and refusal[0] == kind, refusal
 
 
+def test_a_stale_signature_says_which_way_the_clocks_differ() -> None:
+    v = CommandVerifier(KEY, max_age_s=5.0)
+    past = v.check(TOPIC, sign_body(_body("p"), TOPIC, KEY, 1000.0 - 120.0), 1000.0)
+    future = v.check(TOPIC, sign_body(_body("f"), TOPIC, KEY, 1000.0 + 12.0), 1000.0)
+    assert past == ("stale", "signed 120.0 s ago, outside command_max_age_s (5 s)")
+    assert future == ("stale", "signed 12.0 s in the future, outside command_max_age_s (5 s)")
+
+
 def test_key_file_must_hold_32_bytes(tmp_path: Path) -> None:
     short = tmp_path / "short.key"
     short.write_text("abc\n")
@@ -91,8 +100,9 @@ async def _vehicle_round(port: int, messages: list[tuple[str, bytes]]) -> tuple[
 
 @pytest.mark.integration
 def test_through_a_real_broker_only_the_signed_fresh_command_gets_through(
-    mosquitto: MosquittoBroker,
+    mosquitto: MosquittoBroker, caplog: pytest.LogCaptureFixture
 ) -> None:
+    caplog.set_level(logging.INFO, logger="follow.mqtt.link")
     topic = "ops/d1/cmd/select"
     body = {"v": 1, "request_id": "", "box_px": [10, 10, 40, 40]}
     now = time.time()
@@ -115,6 +125,10 @@ def test_through_a_real_broker_only_the_signed_fresh_command_gets_through(
     assert refused["unsigned"]["error"] == "unsigned"
     assert refused["wrong"]["error"] == "bad_signature"
     assert refused["stale"]["error"] == "stale"
+    assert refused["stale"]["reason"].startswith("signed 60.")  # 60 s and a little
+    assert " s ago, outside command_max_age_s" in refused["stale"]["reason"]
+    logged = [r.getMessage() for r in caplog.records if "refused" in r.getMessage()]
+    assert any(refused["stale"]["reason"] in line for line in logged), logged  # the same words
     assert refused["good"]["error"] == "replayed"
     assert all(r["reason"] for r in refused.values())
 

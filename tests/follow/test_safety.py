@@ -155,6 +155,7 @@ def test_engage_follows_and_logs_the_transition() -> None:
         ({"telemetry": {"battery_remaining_pct": 5.0}}, "battery"),
         ({"telemetry": {"yaw_deg": math.nan}}, "invalid"),
         ({"telemetry": {"connected": False}}, "not connected"),
+        ({"telemetry": {"link_conflict": "two autopilots claim system 1"}}, "second autopilot"),
         ({"range_m": 300.0}, "away"),
         ({"visible": False}, "not confirmed"),
     ],
@@ -415,6 +416,20 @@ def test_link_lost_then_hold_on_reconnect() -> None:
     actions = d.step()
     assert _kinds(actions) == [StopOffboard, Hold]
     assert _kinds(d.step(5)) == []
+
+
+def test_a_second_autopilot_in_flight_is_zero_and_hold_and_stays() -> None:
+    d = Driver()
+    d.follow()
+    conflict = "two autopilots claim system 1 component 1: 127.0.0.1:1000 and 127.0.0.1:2000"
+    d.telemetry = replace(d.telemetry, link_conflict=conflict)
+    actions = d.step()
+    assert d.sup.state == FollowState.HOLD
+    assert _kinds(actions) == [SendZero, StopOffboard, Hold]
+    assert d.sup.transitions[-1].reason == f"second autopilot on the flight link: {conflict}"
+    d.step(10)
+    refusal = d.sup.engage(d.t)
+    assert not refusal.accepted and conflict in refusal.reason  # it stays refused
 
 
 @pytest.mark.parametrize("mode", [FlightMode.POSCTL, FlightMode.RETURN_TO_LAUNCH, FlightMode.HOLD])
