@@ -3,6 +3,10 @@
 # maps are computed without a graph), the APN, fusion and heads trained from scratch on
 # the real crops of ../shared/data/train-sot (33 sequences, the validation split excluded)
 # and the seed-1 sim export, with NanoTrack v2's own head as a teacher on the same maps.
+# Half the positive pairs are about a random textured region of a frame instead of its
+# annotated target (sampler.region_prob): 33 sequences hold too few kinds of target, and a
+# run without them fitted the training sequences (crop validation 0.74) far better than
+# the held-out ones (0.52; docs/model-card.md).
 # The sim part (10 sequences per scenario):
 #   follow sim export-dataset --scenario S --sequences 10 --frames 100 --seed 1 --randomise \
 #       --out runs/sim_export/train/S
@@ -59,6 +63,8 @@ loss: {cls1: 1.2, cls2: 1.0, cls3: 1.0, loc_l1: 1.0, loc_iou: 1.0, cls: 1.0, loc
 # as negatives everywhere, so that the score falls when the search holds no target.
 labels:
   negative_labels: linked
+  loc_pos_iou: 0.6          # the official 0.72 leaves the stride-16 regression few anchors
+  loc_max_pos: 32
 sampler:
   exemplar_size_px: 127
   search_size_px: 255
@@ -69,6 +75,8 @@ sampler:
   search_scale: 0.18
   negative_prob: 0.2
   flip_prob: 0.5
+  region_prob: 0.5
+  region_scale: [0.5, 2.0]
   template_photometric:
     {color_std: 0.1, blur_prob: 0.0, brightness: 0.1, contrast: 0.2, saturation: 0.2,
      gray_prob: 0.05, noise_std: 0.0}
@@ -78,4 +86,4 @@ sampler:
 teacher:
   type: nanotrack_v2_head
   weights: ../shared/models/nanotrack/v2/nanotrackv2.pth
-  weight: 1.0
+  weight: 2.0

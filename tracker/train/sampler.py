@@ -23,6 +23,9 @@ from tracker.train.errors import DatasetError
 
 __all__ = ["PairSampler", "PairSource", "SamplerConfig", "TrainingPair"]
 
+_REGION_TRIES = 6
+_REGION_MIN_STD = 14.0  # grey levels: below this a region is too flat to be a target
+
 
 @dataclass(frozen=True)
 class SamplerConfig:
@@ -37,6 +40,11 @@ class SamplerConfig:
     search_scale: float = 0.18
     negative_prob: float = 0.05
     flip_prob: float = 0.0  # mirror template and search together (left-right)
+    # A positive pair about a random region of the frame instead of its annotated target
+    # (template and search from the same frame, the search augmented): many more kinds of
+    # target than the sequences hold. Region sides: region_scale x the target's, each way.
+    region_prob: float = 0.0
+    region_scale: tuple[float, float] = (0.5, 2.0)
     context_patch_px: int = 511
     template_photometric: PhotometricConfig = field(
         default_factory=lambda: PhotometricConfig(blur_prob=0.0)
@@ -142,7 +150,12 @@ class PairSampler(Dataset[dict[str, torch.Tensor]]):
         valid = seq.valid_indices
         t_idx = int(valid[rng.integers(len(valid))])
         negative = bool(rng.random() < self.config.negative_prob)
-        if negative:
+        region = None
+        if not negative and self.config.region_prob > 0 and rng.random() < self.config.region_prob:
+            region = self._random_region(seq, t_idx, rng)
+        if region is not None:
+            s_seq, s_idx = seq, t_idx
+        elif negative:
             other_src = int(rng.choice(len(self.sources), p=self._source_p))
             others = self._valid[other_src]
             s_seq = others[int(rng.integers(len(others)))]
@@ -162,6 +175,7 @@ class PairSampler(Dataset[dict[str, torch.Tensor]]):
             cfg.template_shift_px,
             cfg.template_scale,
             cfg.template_photometric,
+            region,
         )
         search, box = self._crop(
             s_seq,
@@ -171,10 +185,33 @@ class PairSampler(Dataset[dict[str, torch.Tensor]]):
             cfg.search_shift_px,
             cfg.search_scale,
             cfg.search_photometric,
+            region,
         )
         if cfg.flip_prob > 0 and rng.random() < cfg.flip_prob:
             template, search, box = _mirrored(template, search, box)
         return TrainingPair(template, search, box, negative)
+
+    def _random_region(
+        self, seq: VideoSequence, frame: int, rng: np.random.Generator
+    ) -> tuple[float, float, float, float] | None:
+        """A random box of the frame, sized like its target (``region_scale``), inside the
+        frame and with texture (a flat patch, or a crop's padding, cannot be tracked), as
+        x, y, w, h; None (the annotated target then) when no try finds one."""
+        gray = cv2.imread(str(seq.frame_paths[frame]), cv2.IMREAD_GRAYSCALE)
+        if gray is None:
+            return None
+        height, width = gray.shape
+        _, _, tw, th = (float(v) for v in seq.boxes_xywh_px[frame])
+        lo, hi = (float(np.log(v)) for v in self.config.region_scale)
+        for _ in range(_REGION_TRIES):
+            w = max(8.0, min(tw * float(np.exp(rng.uniform(lo, hi))), 0.5 * width))
+            h = max(8.0, min(th * float(np.exp(rng.uniform(lo, hi))), 0.5 * height))
+            x = float(rng.uniform(0.0, max(width - w, 1.0)))
+            y = float(rng.uniform(0.0, max(height - h, 1.0)))
+            patch = gray[int(y) : int(y + h), int(x) : int(x + w)]
+            if patch.size and float(patch.std()) >= _REGION_MIN_STD:
+                return (x, y, w, h)
+        return None
 
     def _crop(
         self,
@@ -185,12 +222,14 @@ class PairSampler(Dataset[dict[str, torch.Tensor]]):
         shift_px: float,
         scale: float,
         photometric: PhotometricConfig,
+        region: tuple[float, float, float, float] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         path = seq.frame_paths[frame]
         image = cv2.imread(str(path), cv2.IMREAD_COLOR)
         if image is None:
             raise DatasetError(f"{path}: cannot read image")
-        x, y, w, h = (float(v) for v in seq.boxes_xywh_px[frame])
+        box = seq.boxes_xywh_px[frame] if region is None else region
+        x, y, w, h = (float(v) for v in box)
         cfg = self.config
         unit = context_side_px(w, h, cfg.context_amount) / cfg.exemplar_size_px
         sx = out_px * (1.0 + _uniform(rng) * scale)
