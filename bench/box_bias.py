@@ -29,13 +29,13 @@ import numpy as np
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
-from follow.openmp_env import apply_openmp_defaults  # noqa: E402
+from follow.app.openmp_env import apply_openmp_defaults  # noqa: E402
 
 apply_openmp_defaults()  # as `follow run` does, before torch loads
 
 from follow.app.runtime import AppOptions, FollowApp  # noqa: E402
 from follow.config import load_config  # noqa: E402
-from follow.types import FollowState  # noqa: E402
+from follow.core.types import FollowState  # noqa: E402
 from tests.follow.app_harness import free_udp_port  # noqa: E402
 
 Box = tuple[float, float, float, float]

@@ -27,13 +27,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from follow.openmp_env import apply_openmp_defaults
+from follow.app.openmp_env import apply_openmp_defaults
 
 apply_openmp_defaults()  # as `follow run` does, before torch loads
 
 from follow.app.runtime import AppOptions, FollowApp  # noqa: E402
 from follow.config import load_config  # noqa: E402
-from follow.types import FollowState  # noqa: E402
+from follow.core.types import FollowState  # noqa: E402
 from sim.autopilot import read_setpoint_log  # noqa: E402
 
 

@@ -17,11 +17,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from follow.config import ControllerConfig, EstimatorConfig, SafetyConfig
-from follow.controller import FollowController
-from follow.estimator import TargetEstimator
-from follow.geometry import CameraIntrinsics, CameraModel, CameraMount, Pose
-from follow.safety import SafetySupervisor
-from follow.types import FlightMode, Telemetry
+from follow.control.controller import FollowController
+from follow.core.geometry import CameraIntrinsics, CameraModel, CameraMount, Pose
+from follow.core.types import FlightMode, Telemetry
+from follow.estimation.estimator import TargetEstimator
+from follow.safety.supervisor import SafetySupervisor
 
 
 @dataclass(frozen=True)

@@ -27,9 +27,9 @@ from typing import Any
 import aiomqtt
 
 from follow.config import FlightConfig
+from follow.core.types import VelocityCommand
 from follow.flight_link import MavsdkFlightLink
 from follow.mqtt import MqttLink, MqttSettings, parse_command
-from follow.types import VelocityCommand
 from sim.autopilot import AutopilotConfig, SimVehicle
 from tests.follow.mosquitto import MosquittoBroker
 

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from follow.core.types import FollowState, Frame, Telemetry, VelocityCommand
 from follow.recording import Recorder, RecorderConfig
-from follow.types import FollowState, Frame, Telemetry, VelocityCommand
 
 
 def run(recorder: Recorder, seconds: float) -> dict[str, list[float]]:

@@ -28,7 +28,7 @@ from typing import Any
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
-from follow.openmp_env import apply_openmp_defaults  # noqa: E402
+from follow.app.openmp_env import apply_openmp_defaults  # noqa: E402
 
 apply_openmp_defaults()  # as `follow run` does, before torch loads
 

@@ -1,4 +1,4 @@
 """The synthetic world that stands in for a camera and an autopilot.
 
-Imports numpy, cv2, pymavlink and the app's pure camera model (``follow.geometry``) only.
+Imports numpy, cv2, pymavlink and the app's pure camera model (``follow.core.geometry``) only.
 """

@@ -4,7 +4,7 @@
 of time, and the only randomness (sensor noise) is drawn from a generator seeded with
 ``(scenario seed, frame index)``, the frame index being ``round(t_s * fps)``. Optional
 ``vehicle_velocity_ned_m_s`` and ``yaw_rate_rad_s`` add the blur of the vehicle's own
-motion during the exposure. All projection goes through ``follow.geometry.CameraModel``.
+motion during the exposure. All projection goes through ``follow.core.geometry.CameraModel``.
 
 Pipeline, per frame:
 
@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from follow.geometry import CameraModel, Pose
+from follow.core import CameraModel, Pose
 from sim.draw import DrawItem, ProjectedItem, draw_item, project_items, shadow_polygons
 from sim.ground import GroundMap, ground_for
 from sim.scenario import Scenario

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from follow.geometry import Pose
+from follow.core import Pose
 from sim.world import World
 
 __all__ = ["ChaseCamera", "ChaseConfig"]

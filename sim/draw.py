@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from follow.geometry import CameraModel, Pose
+from follow.core import CameraModel, Pose
 from sim.world import Crown, Prism
 
 __all__ = ["DrawItem", "ProjectedItem", "draw_item", "project_items", "shadow_polygons"]

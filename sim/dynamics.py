@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from follow.geometry import Pose
+from follow.core import Pose
 
 __all__ = [
     "ControlTarget",

@@ -18,8 +18,7 @@ from typing import Annotated, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from follow.data_files import data_root
-from follow.geometry import CameraIntrinsics, CameraModel, CameraMount
+from follow.core import CameraIntrinsics, CameraModel, CameraMount, data_root
 
 __all__ = [
     "SCENARIO_DIR",

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from follow.openmp_env import apply_openmp_defaults
+from follow.app.openmp_env import apply_openmp_defaults
 
 # The app's OpenMP waiting, before any test module loads torch: two test processes share
 # the cores, and libgomp's default spinning would let one starve the other's timing.

@@ -7,7 +7,7 @@ weights (valid anchors, tracking nothing) need the explicit word ``random``.
 
 The file is ``weights/siamapn-sim.pt`` of the checkout (beside the ``tracker`` package),
 or of an installed package's data files (``<prefix>/share/siamfollow/weights/``, the
-same two places as ``follow.data_files``). A missing file is a
+same two places as ``follow.core.data_files``). A missing file is a
 :class:`WeightsNotFoundError` that names the path and the way out, never a silent
 fallback.
 """

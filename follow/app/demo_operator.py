@@ -7,7 +7,7 @@ import logging
 from collections.abc import Callable
 from typing import Any, Protocol
 
-from follow.types import FollowState, Frame
+from follow.core.types import FollowState, Frame
 
 __all__ = ["DemoTarget", "auto_select"]
 

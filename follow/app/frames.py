@@ -14,8 +14,8 @@ from collections import deque
 from collections.abc import Callable
 
 from follow.app.priority import lower_this_thread
+from follow.core.types import Frame
 from follow.sources import FrameSource
-from follow.types import Frame
 
 __all__ = ["FramePump"]
 

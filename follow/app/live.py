@@ -5,8 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from follow.app.tracking import TrackUpdate
-from follow.types import TargetEstimate, Telemetry, VelocityCommand
+from follow.core.types import TargetEstimate, Telemetry, TrackUpdate, VelocityCommand
 
 __all__ = ["LiveState"]
 

@@ -16,11 +16,11 @@ from typing import Any, Protocol, TextIO
 import cv2
 
 from follow.app.live import LiveState
-from follow.app.report import annotate_frame
 from follow.app.tracking import TrackingStats
-from follow.cancellation import raise_if_cancel_requested
 from follow.config import MqttConfig
-from follow.types import FollowState, Frame
+from follow.core.cancellation import raise_if_cancel_requested
+from follow.core.types import FollowState, Frame
+from follow.outputs.report import annotate_frame
 
 __all__ = [
     "OperatorView",

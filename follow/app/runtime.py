@@ -34,34 +34,43 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from follow import actions as act
-from follow.app import publishing, summary
-from follow.app.backends import build_frame_tracker, weights_identity
-from follow.app.commands import CommandHandler, command_loop, frame_within, validate_set_params
+from follow.app import publishing
 from follow.app.demo_operator import auto_select
 from follow.app.frames import FramePump
 from follow.app.live import LiveState
-from follow.app.metrics import RunMetrics
 from follow.app.priority import GIL_SWITCH_INTERVAL_S
-from follow.app.report import (
+from follow.app.tracking import TrackingWorker
+from follow.app.watchdog import Watchdog
+from follow.commands.handler import CommandHandler, command_loop, frame_within, validate_set_params
+from follow.config import AppConfig, ConfigError, config_digest
+from follow.control.controller import FollowController
+from follow.core.frame_time import monotonic_of
+from follow.core.types import (
+    FlightMode,
+    FollowState,
+    Frame,
+    TargetEstimate,
+    Telemetry,
+    TrackUpdate,
+    VelocityCommand,
+)
+from follow.estimation.estimator import TargetEstimator
+from follow.estimation.speed_ratio import SpeedRatioEstimator
+from follow.flight_link import FlightLinkError, MavsdkFlightLink
+from follow.flight_link.blocking import DaemonExecutor
+from follow.mqtt.commands import CancelCommand, SelectCommand, SelectionKind
+from follow.outputs import summary
+from follow.outputs.metrics import RunMetrics
+from follow.outputs.report import (
     AnnotatedVideoWriter,
     annotate_frame,
 )
-from follow.app.tracking import TrackingWorker, TrackUpdate
-from follow.app.watchdog import Watchdog
-from follow.config import AppConfig, ConfigError, config_digest
-from follow.controller import FollowController
-from follow.deadman import DeadManSwitch
-from follow.estimator import TargetEstimator
-from follow.flight_link import FlightLinkError, MavsdkFlightLink
-from follow.flight_link.blocking import DaemonExecutor
-from follow.frame_time import monotonic_of
-from follow.lost_search import lost_target_pixel
-from follow.mqtt.commands import CancelCommand, SelectCommand, SelectionKind
-from follow.safety import SafetySupervisor
+from follow.pipeline.search import lost_target_pixel
+from follow.safety import actions as act
+from follow.safety.deadman import DeadManSwitch
+from follow.safety.supervisor import SafetySupervisor
 from follow.sources import FrameSource, make_source, pose_from_telemetry
-from follow.speed_ratio import SpeedRatioEstimator
-from follow.types import FlightMode, FollowState, Frame, TargetEstimate, Telemetry, VelocityCommand
+from follow.tracking.backends import build_frame_tracker, weights_identity
 
 __all__ = ["AppOptions", "FollowApp"]
 
@@ -305,7 +314,7 @@ class FollowApp:
         self.watchdog.start()
         stack.callback(self.watchdog.stop)
         if cfg.gcs_camera.enabled:
-            from follow.gcs_camera import GcsCameraLink
+            from follow.gcs.camera import GcsCameraLink
 
             camera = GcsCameraLink(
                 cfg.gcs_camera,
@@ -761,7 +770,7 @@ class FollowApp:
         self._drain_transitions()
         return decision.accepted, decision.reason
 
-    # ---- the ground station's camera protocol (follow.gcs_camera) --------------------
+    # ---- the ground station's camera protocol (follow.gcs.camera) --------------------
 
     def _from_thread(self, coro_fn: Callable[..., Any]) -> Callable[..., tuple[bool, str]]:
         """A blocking call for another thread that runs ``coro_fn`` on the app's loop."""
@@ -791,7 +800,7 @@ class FollowApp:
         return await self.commands.apply(CancelCommand(self._gcs_request_id()), "gcs")
 
     def _gcs_status(self) -> Any:
-        from follow.gcs_camera import TrackingStatus
+        from follow.gcs.camera import TrackingStatus
 
         track, frame = self.live.track, self.latest_frame()
         tracking = self.state in (FollowState.TRACKING, FollowState.FOLLOWING)

@@ -23,9 +23,9 @@ import numpy as np
 
 from follow.app.latest import LatestSlot
 from follow.app.priority import lower_this_thread
-from follow.types import Frame
+from follow.core.types import Frame, TrackUpdate
 
-__all__ = ["FrameTracker", "TrackUpdate", "TrackingStats", "TrackingWorker"]
+__all__ = ["FrameTracker", "TrackingStats", "TrackingWorker"]
 
 _log = logging.getLogger(__name__)
 
@@ -54,20 +54,6 @@ class FrameTracker(Protocol):
 
     def update(self, frame: Frame) -> _Result:
         """Track on a new frame."""
-
-
-@dataclass(frozen=True)
-class TrackUpdate:
-    """One tracker result with its timing (also a ``TrackResult``-like value)."""
-
-    generation: int
-    frame_index: int
-    t_capture_s: float
-    t_result_s: float
-    box_xywh: tuple[float, float, float, float]
-    score: float
-    lost: bool
-    infer_ms: float
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""The watchdog thread behind the dead-man's switch (``follow.deadman``).
+"""The watchdog thread behind the dead-man's switch (``follow.safety.deadman``).
 
 MAVSDK keeps resending the last offboard setpoint by itself, so a hung control loop would
 otherwise leave the vehicle flying its last velocity. The control loop beats the switch
@@ -14,7 +14,7 @@ import threading
 import time
 from collections.abc import Callable
 
-from follow.deadman import DeadManSwitch
+from follow.safety.deadman import DeadManSwitch
 
 __all__ = ["Watchdog"]
 

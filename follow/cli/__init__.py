@@ -15,7 +15,7 @@ import pkgutil
 import sys
 from collections.abc import Sequence
 
-from follow.openmp_env import apply_openmp_defaults
+from follow.app.openmp_env import apply_openmp_defaults
 
 __all__ = ["build_parser", "main", "subcommand_modules"]
 
@@ -42,7 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``follow`` console script; returns the exit status."""
-    apply_openmp_defaults()  # before torch loads (follow/openmp_env.py says why)
+    apply_openmp_defaults()  # before torch loads (follow/app/openmp_env.py says why)
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(

@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from follow.openmp_env import apply_openmp_defaults
+from follow.app.openmp_env import apply_openmp_defaults
 
 DEFAULT_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 DEFAULT_NANOTRACK = DEFAULT_DATA.parent / "models" / "nanotrack" / "v2"
@@ -78,7 +78,7 @@ def register(subparsers: Any) -> None:
 def run_tracker_bench(args: argparse.Namespace) -> int:
     """Run the tracker benchmark and print one JSON line per device.
 
-    The OpenMP wait settings are the app's (:mod:`follow.openmp_env`) unless the
+    The OpenMP wait settings are the app's (:mod:`follow.app.openmp_env`) unless the
     environment sets them; the JSON line reports them.
     """
     apply_openmp_defaults()

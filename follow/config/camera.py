@@ -5,7 +5,7 @@ from __future__ import annotations
 from pydantic import Field
 
 from follow.config._base import Section
-from follow.geometry import CameraIntrinsics, CameraModel, CameraMount
+from follow.core.geometry import CameraIntrinsics, CameraModel, CameraMount
 
 __all__ = ["CameraConfig"]
 
@@ -47,7 +47,7 @@ class CameraConfig(Section):
     )
 
     def model(self) -> CameraModel:
-        """The ``follow.geometry.CameraModel`` this section describes."""
+        """The ``follow.core.geometry.CameraModel`` this section describes."""
         return CameraModel(
             intrinsics=CameraIntrinsics(
                 width_px=self.width_px, height_px=self.height_px, hfov_deg=self.hfov_deg

@@ -147,8 +147,8 @@ class ControllerConfig(Section):
     speed_compensation: bool = Field(
         default=True,
         description="Divide the horizontal command by the vehicle's measured speed ratio "
-        "(achieved over commanded speed in steady flight, follow.speed_ratio), so that the "
-        "vehicle flies the speed the loop asks for; the output limits still bound it.",
+        "(achieved over commanded speed in steady flight, follow.estimation.speed_ratio), so "
+        "that the vehicle flies the speed the loop asks for; the output limits still bound it.",
     )
     speed_ratio_initial: float = Field(
         default=1.0,

@@ -3,7 +3,7 @@
 Rules (docs/control.md repeats them for users):
 
 - ``load_config(None)`` loads ``configs/sim.yaml`` of this checkout (or of the installed
-  package's data files, ``follow.data_files``), or the built-in
+  package's data files, ``follow.core.data_files``), or the built-in
   defaults (which fly the sim) where that file is missing.
 - An override is ``dotted.key=value``; the value is parsed as YAML (``3``, ``true``,
   ``null``, ``[a, b]``, ``"text"``) and replaces that key.
@@ -32,7 +32,7 @@ from pydantic import BaseModel, ValidationError
 
 from follow.config.app import AppConfig
 from follow.config.errors import ConfigError, ConfigIssue
-from follow.data_files import data_root
+from follow.core.data_files import data_root
 
 __all__ = [
     "DEFAULT_CONFIG_PATH",

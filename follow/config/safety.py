@@ -7,7 +7,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from follow.config._base import Section
-from follow.types import FlightMode
+from follow.core.types import FlightMode
 
 __all__ = ["SafetyConfig"]
 

@@ -14,7 +14,7 @@ from typing import Any
 
 from pymavlink import mavutil
 
-from follow.types import FlightMode
+from follow.core.types import FlightMode
 
 __all__ = [
     "COPTER_MODE_NAMES",

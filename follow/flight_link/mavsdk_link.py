@@ -28,6 +28,7 @@ from mavsdk.plugins.action import Action
 from mavsdk.plugins.offboard import Offboard, VelocityBodyYawspeed
 
 from follow.config import FlightConfig
+from follow.core.types import Telemetry, VelocityCommand
 from follow.flight_link.ardupilot import COPTER_MODE_NAMES, ArduPilotHealth, flight_mode_from_copter
 from follow.flight_link.blocking import DaemonExecutor
 from follow.flight_link.errors import (
@@ -43,8 +44,7 @@ from follow.flight_link.errors import (
 from follow.flight_link.sources import SourceWatch
 from follow.flight_link.telemetry_fold import TelemetryFold, flight_mode_from_mavsdk
 from follow.flight_link.udp_transport import PortInUseError, UdpTransport, udp_listen_address
-from follow.mode_authority import ModeAuthority, ModeCommand
-from follow.types import Telemetry, VelocityCommand
+from follow.safety.mode_authority import ModeAuthority, ModeCommand
 
 __all__ = ["MavsdkFlightLink", "route_mavsdk_logs"]
 
@@ -130,7 +130,7 @@ class MavsdkFlightLink:
     ``arm`` and ``takeoff`` refuse unless ``config.allow_arm`` / ``config.allow_takeoff``
     say so.
 
-    Mode commands follow ``follow.mode_authority``: take-off and starting offboard grant
+    Mode commands follow ``follow.safety.mode_authority``: take-off and starting offboard grant
     the link the mode; ``hold``, ``land``, ``return_to_launch`` and ``stop_offboard``
     are refused (``FlightLinkNotAllowedError``) once the vehicle is in a mode the link
     did not set, and ``close`` then stops the setpoints without stopping offboard.
@@ -627,7 +627,7 @@ class MavsdkFlightLink:
 
     @property
     def may_command_mode(self) -> bool:
-        """Whether the vehicle is in a mode this link set (see ``follow.mode_authority``)."""
+        """Whether the vehicle is in a mode this link set (see ``follow.safety.mode_authority``)."""
         return self.modes.may_command
 
     def _claim_mode(self, command: ModeCommand) -> None:

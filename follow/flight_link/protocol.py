@@ -5,7 +5,7 @@ from __future__ import annotations
 from types import TracebackType
 from typing import Protocol, runtime_checkable
 
-from follow.types import Telemetry, VelocityCommand
+from follow.core.types import Telemetry, VelocityCommand
 
 __all__ = ["FlightLink"]
 

@@ -1,4 +1,4 @@
-"""Fold MAVSDK telemetry stream items into one ``follow.types.Telemetry`` snapshot.
+"""Fold MAVSDK telemetry stream items into one ``follow.core.types.Telemetry`` snapshot.
 
 Each ``on_*`` method takes one item of a MAVSDK telemetry stream (read by attribute
 name only, so tests can pass plain namespaces) and the monotonic receive time.
@@ -15,7 +15,7 @@ import math
 import threading
 from typing import Any
 
-from follow.types import FlightMode, Telemetry
+from follow.core.types import FlightMode, Telemetry
 
 __all__ = ["TelemetryFold", "flight_mode_from_mavsdk"]
 

@@ -25,8 +25,8 @@ from typing import TYPE_CHECKING, Any
 import aiomqtt
 from paho.mqtt.subscribeoptions import SubscribeOptions
 
-from follow.cancellation import raise_if_cancel_requested
-from follow.frame_time import frame_ts_of, monotonic_of
+from follow.core.cancellation import raise_if_cancel_requested
+from follow.core.frame_time import frame_ts_of, monotonic_of
 from follow.mqtt.commands import (
     Command,
     CommandError,

@@ -32,9 +32,10 @@ from typing import Any, Protocol
 
 from aiohttp import WSMsgType, web
 
-from follow.app.commands import CommandHandler
+from follow.commands.handler import CommandHandler
 from follow.config.ui import UiConfig
-from follow.frame_time import frame_ts_of
+from follow.core.frame_time import frame_ts_of
+from follow.core.types import Frame
 from follow.mqtt.commands import CommandError, CommandErrorKind, SetCommand, parse_command
 from follow.mqtt.payloads import reply_payload, to_json_safe
 from follow.operator_ui.access import (
@@ -44,7 +45,6 @@ from follow.operator_ui.access import (
     read_token_file,
 )
 from follow.operator_ui.params import ParamInput
-from follow.types import Frame
 
 __all__ = ["OperatorServer", "PageView"]
 

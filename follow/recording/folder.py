@@ -12,13 +12,13 @@ from typing import IO, Any
 
 import yaml
 
+from follow.core.types import FlightMode, Frame, Telemetry, VelocityCommand
 from follow.recording import mavlink_messages as mm
 from follow.recording.config import RecorderConfig, VideoFormat
 from follow.recording.items import ItemKind, RecordItem
 from follow.recording.jsonable import to_jsonable
 from follow.recording.tlog_writer import TlogWriter
 from follow.recording.video import FrameStore, Mp4SegmentStore, PngChunkStore
-from follow.types import FlightMode, Frame, Telemetry, VelocityCommand
 
 __all__ = ["FRAME_INDEX_COLUMNS", "FlightFolder", "sha256_of"]
 

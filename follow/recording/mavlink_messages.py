@@ -11,7 +11,7 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as _M
 
-from follow.types import FlightMode, Telemetry, VelocityCommand
+from follow.core.types import FlightMode, Telemetry, VelocityCommand
 
 __all__ = [
     "BODY_VELOCITY_YAW_RATE_MASK",

@@ -24,12 +24,12 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+from follow.core.types import FollowState, Frame, Telemetry, VelocityCommand
 from follow.recording.config import RecorderConfig
 from follow.recording.folder import FlightFolder
 from follow.recording.items import ItemKind, RecordingSink, RecordItem
 from follow.recording.manifest import MANIFEST_JSON, RecorderStats, StopReason, write_manifest
 from follow.recording.video import RecordingError
-from follow.types import FollowState, Frame, Telemetry, VelocityCommand
 
 __all__ = ["Recorder"]
 

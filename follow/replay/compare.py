@@ -6,8 +6,8 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+from follow.core.types import VelocityCommand
 from follow.replay.rows import ReplayRow
-from follow.types import VelocityCommand
 
 __all__ = ["AXES", "command_diff", "state_diff", "transitions"]
 

@@ -21,8 +21,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from follow.app.tracking import TrackUpdate
 from follow.config import AppConfig, config_digest
+from follow.core.types import FlightMode, FollowState, Telemetry, TrackUpdate
 from follow.logs import LogError, Setpoint, read_tlog
 from follow.replay.compare import AXES, transitions
 from follow.replay.errors import ReplayError
@@ -34,7 +34,6 @@ from follow.replay.progress import ProgressBar
 from follow.replay.rows import ReplayRow, ReplayRowWriter
 from follow.replay.setup import ReplaySettings, camera_for
 from follow.replay.trackers import build_image_tracker, can_recentre, recentre
-from follow.types import FlightMode, FollowState, Telemetry
 
 __all__ = ["replay_external"]
 

@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from follow.app.tracking import TrackUpdate
 from follow.config import AppConfig, config_digest
+from follow.core.types import TrackUpdate
 from follow.recording import Recording, read_recording
 from follow.replay.compare import command_diff, state_diff, transitions
 from follow.replay.frames import AnnotatedOutput, FrameCursor
@@ -101,8 +101,8 @@ class _Retracker:
     def __init__(
         self, settings: ReplaySettings, cursor: FrameCursor, flight_tracker: object
     ) -> None:
-        from follow.app.backends import siamapn_overrides
         from follow.config import SiamAPNTrackerConfig
+        from follow.tracking.backends import siamapn_overrides
 
         # A SiamAPN flight re-runs with its own inference and lost settings.
         flight_settings = (

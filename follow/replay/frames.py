@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from follow.app.report import AnnotatedVideoWriter, annotate_frame
-from follow.types import FollowState, VelocityCommand
+from follow.core.types import FollowState, VelocityCommand
+from follow.outputs.report import AnnotatedVideoWriter, annotate_frame
 
 __all__ = ["AnnotatedOutput", "Annotation", "FrameCursor"]
 

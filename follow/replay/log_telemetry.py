@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 
+from follow.core.types import FlightMode, Telemetry
 from follow.logs import FlightLog
-from follow.types import FlightMode, Telemetry
 
 __all__ = ["LogTelemetry", "flight_mode_of"]
 

@@ -14,16 +14,15 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from follow import actions as act
-from follow.app.tracking import TrackUpdate
 from follow.config import AppConfig, SiamAPNTrackerConfig
-from follow.controller import FollowController
-from follow.estimator import TargetEstimator
-from follow.geometry import CameraModel
-from follow.lost_search import lost_target_pixel
-from follow.safety import SafetySupervisor
-from follow.speed_ratio import SpeedRatioEstimator
-from follow.types import FollowState, TargetEstimate, Telemetry, VelocityCommand
+from follow.control.controller import FollowController
+from follow.core.geometry import CameraModel
+from follow.core.types import FollowState, TargetEstimate, Telemetry, TrackUpdate, VelocityCommand
+from follow.estimation.estimator import TargetEstimator
+from follow.estimation.speed_ratio import SpeedRatioEstimator
+from follow.pipeline.search import lost_target_pixel
+from follow.safety import actions as act
+from follow.safety.supervisor import SafetySupervisor
 
 __all__ = ["ReplayPipeline", "TickOutput"]
 

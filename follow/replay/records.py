@@ -12,8 +12,14 @@ import math
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
-from follow.app.tracking import TrackUpdate
-from follow.types import FlightMode, FollowState, TargetEstimate, Telemetry, VelocityCommand
+from follow.core.types import (
+    FlightMode,
+    FollowState,
+    TargetEstimate,
+    Telemetry,
+    TrackUpdate,
+    VelocityCommand,
+)
 
 __all__ = [
     "RecordError",

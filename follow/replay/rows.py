@@ -7,10 +7,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+from follow.core.types import FollowState, TargetEstimate, Telemetry, VelocityCommand
 from follow.recording.jsonable import to_jsonable
 from follow.replay.pipeline import TickOutput
 from follow.replay.records import command_to_dict
-from follow.types import FollowState, TargetEstimate, Telemetry, VelocityCommand
 
 __all__ = ["RecordedTick", "ReplayRow", "ReplayRowWriter"]
 

@@ -7,7 +7,7 @@ from enum import Enum
 from pathlib import Path
 from typing import Any
 
-from follow.app.report import write_summary
+from follow.outputs.report import write_summary
 from follow.replay.errors import ReplayError
 from follow.replay.setup import ReplaySettings, load_replay_config
 

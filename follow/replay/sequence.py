@@ -11,7 +11,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from follow.app.report import AnnotatedVideoWriter
+from follow.outputs.report import AnnotatedVideoWriter
 from follow.replay.errors import ReplayError
 from follow.replay.plots import write_sequence_plots
 from follow.replay.progress import ProgressBar

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from follow.config import REPO_ROOT, AppConfig, load_config
-from follow.geometry import CameraModel
+from follow.core.geometry import CameraModel
 from follow.replay.errors import ReplayError
 
 __all__ = ["ReplaySettings", "camera_for", "load_replay_config"]

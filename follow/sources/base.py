@@ -9,7 +9,7 @@ from typing import Any, Protocol, Self, runtime_checkable
 
 import numpy as np
 
-from follow.types import Frame
+from follow.core.types import Frame
 
 __all__ = [
     "FrameSource",

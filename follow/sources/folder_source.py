@@ -17,8 +17,8 @@ import cv2
 import numpy as np
 
 from follow.config import FolderSourceConfig
+from follow.core.types import Frame
 from follow.sources.base import SourceOpenError, ThreadedSlotSource
-from follow.types import Frame
 
 __all__ = ["FolderSource"]
 

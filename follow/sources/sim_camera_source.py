@@ -21,9 +21,9 @@ from typing import Any, Protocol
 import numpy as np
 
 from follow.config import SimSourceConfig
-from follow.geometry import Pose
+from follow.core.geometry import Pose
+from follow.core.types import Frame, Telemetry
 from follow.sources.base import ThreadedSlotSource
-from follow.types import Frame, Telemetry
 
 __all__ = [
     "CAMERA_FAULTS",

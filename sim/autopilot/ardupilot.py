@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from enum import IntEnum
 
-from follow.types import FlightMode
+from follow.core import FlightMode
 from sim.autopilot.commander import Commander, MavResult, OffboardSetpoint
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.modes import LandedState, Px4Mode

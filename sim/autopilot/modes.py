@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from enum import Enum, IntEnum
 
-from follow.types import FlightMode
+from follow.core import FlightMode
 
 __all__ = [
     "BASE_MODE_ARMED",

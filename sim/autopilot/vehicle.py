@@ -17,8 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from follow.geometry import Pose
-from follow.types import FlightMode
+from follow.core import FlightMode, Pose
 from sim.autopilot.ardupilot import ARDUCOPTER_PARAMS, ArduCopterCommander
 from sim.autopilot.commander import Commander
 from sim.autopilot.config import DEFAULT_STREAM_RATES_HZ, AutopilotConfig

@@ -17,7 +17,7 @@ from typing import Any
 
 from follow.app.runtime import AppOptions, FollowApp
 from follow.config import AppConfig, load_config
-from follow.types import FollowState
+from follow.core.types import FollowState
 from sim.autopilot import CommandRecord, SetpointRecord, read_command_log, read_setpoint_log
 
 REPO_ROOT = Path(__file__).resolve().parents[2]

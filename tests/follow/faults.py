@@ -33,10 +33,10 @@ from typing import Any
 from pymavlink import mavutil
 
 from follow.app.runtime import FollowApp
+from follow.core.types import FlightMode, FollowState
 from follow.mqtt import MqttSettings
 from follow.mqtt.operator_client import read_status
 from follow.recording import read_recording
-from follow.types import FlightMode, FollowState
 from sim.autopilot import read_command_log, read_setpoint_log
 from tests.follow.app_harness import (
     REPO_ROOT,

@@ -15,7 +15,7 @@ from typing import Any
 
 import aiomqtt
 
-from follow.types import FollowState
+from follow.core.types import FollowState
 from tests.follow.app_harness import app_config, running_app, wait_until
 from tests.follow.fuzz_messages import classify, generate
 

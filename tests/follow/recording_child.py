@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from follow.core.types import FlightMode, FollowState, Frame, Telemetry, VelocityCommand
 from follow.recording import Recorder, RecorderConfig
-from follow.types import FlightMode, FollowState, Frame, Telemetry, VelocityCommand
 
 FPS = 30.0
 

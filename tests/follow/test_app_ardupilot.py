@@ -20,7 +20,7 @@ import pytest
 from pymavlink import mavutil
 
 from follow.app.sim_vehicle_process import SimVehicleProcess
-from follow.types import FlightMode, FollowState
+from follow.core.types import FlightMode, FollowState
 from tests.follow.app_harness import (
     REPO_ROOT,
     app_config,

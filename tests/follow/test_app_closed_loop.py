@@ -14,7 +14,7 @@ from typing import Any
 import aiomqtt
 import pytest
 
-from follow.types import FollowState
+from follow.core.types import FollowState
 from tests.follow.app_harness import (
     app_config,
     command_payload,

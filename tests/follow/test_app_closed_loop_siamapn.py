@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 
 from follow.config import SiamAPNTrackerConfig
-from follow.types import FollowState
+from follow.core.types import FollowState
 from tests.follow.app_harness import (
     app_config,
     new_values,

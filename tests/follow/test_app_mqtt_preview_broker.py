@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 import pytest
 
-from follow.types import FollowState
+from follow.core.types import FollowState
 from tests.follow.app_harness import app_config, running_app, wait_for_state, wait_until
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]

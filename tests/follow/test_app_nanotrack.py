@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from follow.types import FollowState
+from follow.core.types import FollowState
 from tests.follow.app_harness import REPO_ROOT, app_config, running_app, wait_for_state
 
 NANOTRACK_V2 = REPO_ROOT.parent / "shared" / "models" / "nanotrack" / "v2"

@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
-from follow.types import FlightMode, FollowState
+from follow.core.types import FlightMode, FollowState
 from tests.follow.app_harness import (
     app_config,
     app_context,

@@ -12,8 +12,8 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
+from follow.core.types import FlightMode, FollowState
 from follow.flight_link import FlightLinkCommandError
-from follow.types import FlightMode, FollowState
 from tests.follow.app_harness import (
     app_config,
     free_udp_port,

@@ -11,8 +11,8 @@ from typing import Any
 
 import pytest
 
+from follow.core.types import FollowState
 from follow.recording import read_recording
-from follow.types import FollowState
 from tests.follow.app_harness import app_config, running_app, wait_until
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]

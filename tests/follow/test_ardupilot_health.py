@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+from follow.core.types import FlightMode
 from follow.flight_link.ardupilot import ArduPilotHealth, flight_mode_from_copter
-from follow.mode_authority import ModeAuthority, ModeCommand
-from follow.types import FlightMode
+from follow.safety.mode_authority import ModeAuthority, ModeCommand
 
 _SENSORS = 0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x200000 | 0x10000000
 _EKF_OK = 1 | 2 | 4 | 8 | 16 | 32 | 256 | 512

@@ -9,8 +9,8 @@ from typing import Any
 
 import pytest
 
-from follow.app.commands import command_loop
-from follow.cancellation import raise_if_cancel_requested
+from follow.commands.handler import command_loop
+from follow.core.cancellation import raise_if_cancel_requested
 
 
 async def _swallowing_sleep(seconds: float) -> None:

@@ -19,7 +19,7 @@ from follow.config import (
     load_config_or_exit,
     with_value,
 )
-from follow.geometry import CameraModel
+from follow.core.geometry import CameraModel
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = sorted((REPO_ROOT / "configs").glob("*.yaml"))

@@ -15,10 +15,10 @@ from follow.config import (
     SafetyConfig,
     YawAxisConfig,
 )
-from follow.controller import FollowController
-from follow.estimator import wrap_deg
-from follow.pid import Pid, SlewLimiter
-from follow.types import TargetEstimate, VelocityCommand
+from follow.control.controller import FollowController
+from follow.control.pid import Pid, SlewLimiter
+from follow.core.types import TargetEstimate, VelocityCommand
+from follow.estimation.estimator import wrap_deg
 
 _CLOCK = itertools.count()
 
@@ -388,7 +388,7 @@ def test_fast_target_is_held_once_the_vehicles_speed_ratio_is_learned() -> None:
     # An 8 m/s target ahead of a vehicle that flies 0.78 of each command: without the
     # compensation the loop sits metres behind (the P term must make up 22 % of the
     # speed); with the ratio learned in flight it holds the follow distance.
-    from follow.speed_ratio import SpeedRatioEstimator
+    from follow.estimation.speed_ratio import SpeedRatioEstimator
 
     def mean_steady_error(compensate: bool) -> float:
         config = ControllerConfig(

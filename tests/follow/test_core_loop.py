@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 from follow.config import ControllerConfig, EstimatorConfig, SafetyConfig
-from follow.controller import FollowController
-from follow.estimator import TargetEstimator
-from follow.geometry import CameraIntrinsics, CameraModel, CameraMount, Pose
-from follow.safety import SafetySupervisor
-from follow.types import FlightMode, FollowState, Telemetry, VelocityCommand
+from follow.control.controller import FollowController
+from follow.core.geometry import CameraIntrinsics, CameraModel, CameraMount, Pose
+from follow.core.types import FlightMode, FollowState, Telemetry, VelocityCommand
+from follow.estimation.estimator import TargetEstimator
+from follow.safety.supervisor import SafetySupervisor
 
 CAMERA = CameraModel(CameraIntrinsics(640, 480, 80.0), CameraMount(pitch_down_deg=35.0))
 DT = 1.0 / 30.0

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from follow.config import EstimatorConfig
-from follow.estimator import TargetEstimator, wrap_deg
-from follow.geometry import CameraIntrinsics, CameraModel, CameraMount, Pose
-from follow.types import Telemetry
+from follow.core.geometry import CameraIntrinsics, CameraModel, CameraMount, Pose
+from follow.core.types import Telemetry
+from follow.estimation.estimator import TargetEstimator, wrap_deg
 
 CAMERA = CameraModel(CameraIntrinsics(640, 480, 80.0), CameraMount(pitch_down_deg=30.0))
 FRAME = (640, 480)

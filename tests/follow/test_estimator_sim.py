@@ -1,6 +1,6 @@
 """The estimator on the sim's ground-truth boxes: one camera model for renderer and app.
 
-The sim renders its targets as 3-D boxes through ``follow.geometry``; the estimator reads
+The sim renders its targets as 3-D boxes through ``follow.core.geometry``; the estimator reads
 their pixel boxes back through the same model. Range and velocity must agree with the
 world's truth.
 """
@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from follow.config import EstimatorConfig
-from follow.estimator import TargetEstimator
-from follow.geometry import Pose
-from follow.types import Telemetry
+from follow.core.geometry import Pose
+from follow.core.types import Telemetry
+from follow.estimation.estimator import TargetEstimator
 from sim.camera import SimCamera
 from sim.scenario import load_scenario
 

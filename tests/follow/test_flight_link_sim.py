@@ -11,8 +11,8 @@ import time
 import pytest
 
 from follow.config import FlightConfig
+from follow.core.types import FlightMode, VelocityCommand
 from follow.flight_link import FlightLinkHealthError, MavsdkFlightLink
-from follow.types import FlightMode, VelocityCommand
 from sim.autopilot import AutopilotConfig, SimVehicle
 from sim.dynamics import DynamicsConfig
 
@@ -352,7 +352,7 @@ def test_ardupilot_home_seen_by_a_link_that_connects_after_home_was_set() -> Non
 def test_speed_ratio_measured_through_mavsdk_telemetry() -> None:
     # The sim vehicle flies 0.78 of a horizontal offboard setpoint (as a PX4 SITL did): the
     # app's estimate, fed from the link's telemetry as the control tick feeds it, finds it.
-    from follow.speed_ratio import SpeedRatioEstimator
+    from follow.estimation.speed_ratio import SpeedRatioEstimator
 
     port = _free_udp_port()
     vehicle = SimVehicle(api_port=port, config=AutopilotConfig(boot_health_delay_s=0.5))

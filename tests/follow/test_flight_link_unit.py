@@ -10,6 +10,7 @@ from types import SimpleNamespace
 import pytest
 
 from follow.config import FlightConfig
+from follow.core.types import FlightMode, VelocityCommand
 from follow.flight_link import (
     FlightLink,
     FlightLinkClosedError,
@@ -20,7 +21,6 @@ from follow.flight_link import (
     TelemetryFold,
     flight_mode_from_mavsdk,
 )
-from follow.types import FlightMode, VelocityCommand
 
 
 def _free_udp_port() -> int:
@@ -175,8 +175,8 @@ def test_bad_url_is_a_connect_error() -> None:
 
 
 def test_health_gate_names_what_is_missing() -> None:
+    from follow.core.types import Telemetry
     from follow.flight_link.mavsdk_link import _missing_for_flight
-    from follow.types import Telemetry
 
     t = Telemetry(health_ok=False, home_valid=True, t_position_s=5.0, t_attitude_s=0.0)
     assert _missing_for_flight(t) == [

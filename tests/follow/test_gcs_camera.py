@@ -11,7 +11,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
-from follow.types import FollowState
+from follow.core.types import FollowState
 from tests.follow.app_harness import (
     app_config,
     free_udp_port,

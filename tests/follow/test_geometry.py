@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from follow.geometry import CameraIntrinsics, CameraModel, CameraMount, Pose
+from follow.core.geometry import CameraIntrinsics, CameraModel, CameraMount, Pose
 
 
 def test_intrinsics_focal_length_from_fov() -> None:

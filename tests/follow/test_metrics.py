@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from follow.app.metrics import DecimatedSeries, RunMetrics, TrajectorySample
-from follow.types import FollowState
+from follow.core.types import FollowState
+from follow.outputs.metrics import DecimatedSeries, RunMetrics, TrajectorySample
 
 
 def test_decimated_series_stays_bounded_and_spans_the_whole_run() -> None:

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from follow.mode_authority import ModeAuthority, ModeCommand
-from follow.types import FlightMode
+from follow.core.types import FlightMode
+from follow.safety.mode_authority import ModeAuthority, ModeCommand
 
 
 def test_a_late_offboard_report_after_the_apps_own_stop_does_not_yield() -> None:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from follow.openmp_env import OPENMP_DEFAULTS, apply_openmp_defaults
+from follow.app.openmp_env import OPENMP_DEFAULTS, apply_openmp_defaults
 
 
 def test_defaults_fill_an_empty_environment() -> None:

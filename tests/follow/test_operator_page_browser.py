@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from follow.types import FollowState
+from follow.core.types import FollowState
 from tests.follow.app_harness import (
     REPO_ROOT,
     app_config,

@@ -10,10 +10,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from follow.app.commands import CommandHandler
+from follow.commands.handler import CommandHandler
 from follow.config import ConfigError, SafetyConfig, load_config
 from follow.config.controller import ControllerConfig
-from follow.controller import FollowController
+from follow.control.controller import FollowController
+from follow.core.types import Frame
 from follow.mqtt.commands import (
     CancelCommand,
     EngageCommand,
@@ -30,7 +31,6 @@ from follow.operator_ui.access import (
     read_token_file,
 )
 from follow.operator_ui.params import PAGE_PARAMS, param_inputs
-from follow.types import Frame
 
 
 def test_token_file_is_read_and_a_short_or_missing_one_names_the_field(tmp_path: Path) -> None:

@@ -16,6 +16,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from follow.core.types import FlightMode, FollowState, Frame, Telemetry, VelocityCommand
 from follow.logs import read_tlog
 from follow.recording import (
     Recorder,
@@ -26,7 +27,6 @@ from follow.recording import (
     VideoFormat,
     read_recording,
 )
-from follow.types import FlightMode, FollowState, Frame, Telemetry, VelocityCommand
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 CHILD = Path(__file__).with_name("recording_child.py")

@@ -12,6 +12,7 @@ from typing import Any
 import pytest
 
 from follow.config import load_config
+from follow.core.types import FlightMode, FollowState, Telemetry, VelocityCommand
 from follow.recording.jsonable import to_jsonable
 from follow.replay.log_telemetry import flight_mode_of
 from follow.replay.operator import OperatorTimeline, operator_actions
@@ -19,7 +20,6 @@ from follow.replay.pipeline import ReplayPipeline, TickOutput
 from follow.replay.progress import ProgressBar
 from follow.replay.records import RecordError, telemetry_from, track_from
 from follow.replay.setup import camera_for
-from follow.types import FlightMode, FollowState, Telemetry, VelocityCommand
 
 
 def _track_dict(box: tuple[float, ...], t_s: float, frame_index: int) -> dict[str, object]:

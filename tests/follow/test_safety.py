@@ -10,7 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from follow.actions import (
+from follow.config import SafetyConfig
+from follow.core.types import FlightMode, FollowState, TargetEstimate, Telemetry, VelocityCommand
+from follow.safety.actions import (
     Hold,
     Land,
     ReturnToLaunch,
@@ -19,10 +21,8 @@ from follow.actions import (
     StopOffboard,
     StopSetpoints,
 )
-from follow.config import SafetyConfig
-from follow.deadman import DeadManSwitch
-from follow.safety import SafetySupervisor
-from follow.types import FlightMode, FollowState, TargetEstimate, Telemetry, VelocityCommand
+from follow.safety.deadman import DeadManSwitch
+from follow.safety.supervisor import SafetySupervisor
 
 DT = 0.05
 

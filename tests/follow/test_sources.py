@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from follow.config import FolderSourceConfig, OpenCVSourceConfig, SimSourceConfig
-from follow.geometry import Pose
+from follow.core.geometry import Pose
+from follow.core.types import Frame, Telemetry
 from follow.sources import (
     FolderSource,
     FrameSource,
@@ -25,7 +26,6 @@ from follow.sources import (
     make_source,
     pose_from_telemetry,
 )
-from follow.types import Frame, Telemetry
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -12,8 +12,8 @@ from typing import Any
 import pytest
 
 from follow.config import FlightConfig, SimSourceConfig
+from follow.core.geometry import Pose
 from follow.flight_link import MavsdkFlightLink
-from follow.geometry import Pose
 from follow.sources import SimCameraSource, pose_from_telemetry
 from sim.autopilot import AutopilotConfig, SimVehicle
 from sim.camera import SimCamera

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from follow.speed_ratio import SpeedRatioEstimator
+from follow.estimation.speed_ratio import SpeedRatioEstimator
 
 DT_S = 1.0 / 30.0
 
@@ -110,7 +110,7 @@ def test_learns_through_a_noisy_command() -> None:
 
 
 def test_observe_learns_from_new_position_samples_while_flying_ours() -> None:
-    from follow.types import Telemetry, VelocityCommand
+    from follow.core.types import Telemetry, VelocityCommand
 
     estimator = SpeedRatioEstimator()
     command = VelocityCommand(forward_m_s=3.0, right_m_s=0.0, down_m_s=0.0, yaw_rate_deg_s=0.0)

@@ -11,7 +11,7 @@ import pytest
 
 from follow.app.live import LiveState
 from follow.app.publishing import status_loop
-from follow.types import FollowState, Frame
+from follow.core.types import FollowState, Frame
 
 
 class _View:

@@ -8,10 +8,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from follow.app.backends import SiamAPNFrameTracker
 from follow.app.tracking import TrackingWorker
 from follow.config import SiamAPNTrackerConfig
-from follow.types import Frame
+from follow.core.types import Frame
+from follow.tracking.backends import SiamAPNFrameTracker
 
 
 @dataclass

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from follow.types import FlightMode
+from follow.core.types import FlightMode
 from sim.autopilot import AutopilotConfig, LandedState, MavResult, OffboardSetpoint, ParamStore
 from sim.autopilot.ardupilot import ARDUCOPTER_PARAMS, ArduCopterCommander, CopterMode
 from sim.autopilot.telemetry import Snapshot, build_message

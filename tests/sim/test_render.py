@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from follow.geometry import Pose
+from follow.core.geometry import Pose
 from sim.camera import SimCamera
 from sim.scenario import Scenario, scenario_from_dict
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from follow.geometry import CameraModel
+from follow.core.geometry import CameraModel
 from sim.scenario import (
     SCENARIO_DIR,
     Scenario,

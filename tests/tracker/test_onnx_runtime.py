@@ -49,7 +49,7 @@ def test_onnx_boxes_agree_with_torch_on_real_sequences(
 
 
 def test_the_app_config_selects_the_runtime(onnx_dir: Path) -> None:
-    from follow.app.backends import SiamAPNFrameTracker
+    from follow.tracking.backends import SiamAPNFrameTracker
 
     config = load_config(None, ["tracker.runtime=onnxruntime", f"tracker.onnx_dir={onnx_dir}"])
     frame_tracker = SiamAPNFrameTracker(config.tracker)  # type: ignore[arg-type]

@@ -78,8 +78,8 @@ def test_packed_bf16_tracker_steps_as_the_plain_bf16_tracker() -> None:
 
 
 def test_the_app_config_reaches_the_tracker() -> None:
-    from follow.app.backends import siamapn_overrides
     from follow.config import SiamAPNTrackerConfig
+    from follow.tracking.backends import siamapn_overrides
 
     on = siamapn_overrides(SiamAPNTrackerConfig(precision="bf16", lost_score=0.3))
     off = siamapn_overrides(

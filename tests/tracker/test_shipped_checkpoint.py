@@ -10,9 +10,9 @@ import pytest
 import torch
 
 import tracker
-from follow.app.backends import siamapn_overrides
 from follow.cli import main as follow_main
 from follow.config import SiamAPNTrackerConfig, load_config
+from follow.tracking.backends import siamapn_overrides
 from tracker.eval.runner import run_sequence
 from tracker.train.datasets import read_got10k_sequence
 from tracker.untrained import untrained_with_valid_anchors

@@ -10,8 +10,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from follow.app.metrics import TrajectorySample
-from follow.types import FollowState, VelocityCommand
+from follow.core.types import FollowState, VelocityCommand
+from follow.outputs.metrics import TrajectorySample
 
 __all__ = ["AnnotatedVideoWriter", "annotate_frame", "write_summary", "write_trajectory_plot"]
 

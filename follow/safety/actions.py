@@ -1,6 +1,6 @@
 """What the safety supervisor asks the app to do, and the record of its transitions.
 
-The supervisor (``follow.safety``) is pure: it returns these values and the app executes
+The supervisor (``follow.safety.supervisor``) is pure: it returns these values and the app executes
 them, in order, through the flight link.
 """
 
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from follow.types import FollowState
+from follow.core.types import FollowState
 
 __all__ = [
     "Action",

@@ -12,9 +12,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from follow.app.metrics import RunMetrics, TrajectorySample
-from follow.app.report import write_summary, write_trajectory_plot
-from follow.types import FollowState, Frame, Telemetry
+from follow.core.types import FollowState, Frame, Telemetry
+from follow.outputs.metrics import RunMetrics, TrajectorySample
+from follow.outputs.report import write_summary, write_trajectory_plot
 
 __all__ = ["TrajectorySampler", "finish_summary"]
 

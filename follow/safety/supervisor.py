@@ -1,7 +1,7 @@
 """The safety supervisor: THE owner of the follow state machine and of the envelope.
 
 Pure and synchronous; every method takes the time (``now_s``, one monotonic clock) and
-returns what the app must do (``follow.actions``). States (docs/control.md):
+returns what the app must do (``follow.safety.actions``). States (docs/control.md):
 
 - IDLE: no target. ``select`` -> TRACKING.
 - TRACKING: the tracker runs; no motion commands. ``engage`` -> FOLLOWING when the target
@@ -13,7 +13,7 @@ returns what the app must do (``follow.actions``). States (docs/control.md):
 - HOLD: we stopped commanding (offboard left, autopilot Hold) or the pilot took over;
   only an operator's ``engage`` leaves it (``select``/``cancel`` change the target).
 
-Never fight the pilot (``follow.mode_authority``): once the vehicle is in a mode the app
+Never fight the pilot (``follow.safety.mode_authority``): once the vehicle is in a mode the app
 did not set, we stop streaming and command no mode again until the operator engages anew.
 Telemetry is judged by the time of its position and attitude (``Telemetry.data_time_s``),
 not by when the snapshot was handed over: a frozen position stream while heartbeats go on
@@ -26,7 +26,10 @@ import logging
 import math
 from collections import deque
 
-from follow.actions import (
+from follow.config.safety import SafetyConfig
+from follow.core.types import FlightMode, FollowState, TargetEstimate, Telemetry, VelocityCommand
+from follow.estimation.estimator import TrackResultLike
+from follow.safety.actions import (
     Action,
     Decision,
     Hold,
@@ -38,11 +41,8 @@ from follow.actions import (
     StopSetpoints,
     Transition,
 )
-from follow.config.safety import SafetyConfig
-from follow.envelope import clip_to_envelope, telemetry_is_finite
-from follow.estimator import TrackResultLike
-from follow.mode_authority import ModeAuthority, ModeCommand
-from follow.types import FlightMode, FollowState, TargetEstimate, Telemetry, VelocityCommand
+from follow.safety.envelope import clip_to_envelope, telemetry_is_finite
+from follow.safety.mode_authority import ModeAuthority, ModeCommand
 
 __all__ = ["SafetySupervisor"]
 

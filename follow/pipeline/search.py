@@ -6,9 +6,9 @@ alike, so that a replay sends its tracker where the flight's was sent.
 
 from __future__ import annotations
 
-from follow.estimator import TargetEstimator
-from follow.safety import SafetySupervisor
-from follow.types import Telemetry
+from follow.core.types import Telemetry
+from follow.estimation.estimator import TargetEstimator
+from follow.safety.supervisor import SafetySupervisor
 
 __all__ = ["lost_target_pixel"]
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 import threading
 from enum import Enum
 
-from follow.types import FlightMode
+from follow.core.types import FlightMode
 
 __all__ = ["ModeAuthority", "ModeCommand"]
 

@@ -18,6 +18,7 @@ __all__ = [
     "Frame",
     "TargetEstimate",
     "Telemetry",
+    "TrackUpdate",
     "VelocityCommand",
 ]
 
@@ -196,3 +197,17 @@ class TargetEstimate:
     target_east_m: float = math.nan
     vehicle_height_m: float = math.nan  # vehicle height above home when the box was seen
     vehicle_yaw_deg: float = math.nan  # vehicle heading when the box was seen
+
+
+@dataclass(frozen=True)
+class TrackUpdate:
+    """One tracker result with its timing (also a ``TrackResult``-like value)."""
+
+    generation: int
+    frame_index: int
+    t_capture_s: float
+    t_result_s: float
+    box_xywh: tuple[float, float, float, float]
+    score: float
+    lost: bool
+    infer_ms: float

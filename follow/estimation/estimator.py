@@ -1,7 +1,7 @@
 """From a tracked box to a target estimate: angles, ground range, smoothing, velocity.
 
 Pure and synchronous: the caller passes the time. The one camera model
-(``follow.geometry.CameraModel``) gives the angles and the flat-ground ray cast; nothing
+(``follow.core.geometry.CameraModel``) gives the angles and the flat-ground ray cast; nothing
 here projects on its own.
 
 Per accepted box:
@@ -41,8 +41,8 @@ from typing import Protocol
 import numpy as np
 
 from follow.config.estimator import EstimatorConfig
-from follow.geometry import CameraModel, Pose
-from follow.types import TargetEstimate, Telemetry
+from follow.core.geometry import CameraModel, Pose
+from follow.core.types import TargetEstimate, Telemetry
 
 __all__ = ["TargetEstimator", "TrackResultLike", "wrap_deg"]
 

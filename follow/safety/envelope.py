@@ -1,6 +1,6 @@
 """The flight envelope as one pure function: a command in, a command within limits out.
 
-Used only by ``follow.safety.SafetySupervisor.filter`` (the one owner of the envelope).
+Used only by ``follow.safety.supervisor.SafetySupervisor.filter`` (the one owner of the envelope).
 Order: the hard limits (speeds, yaw rate, height band, geofence) bound the request; the
 acceleration limits move the previous output toward it; the hard limits apply again, so
 they hold even when the vehicle moved (they only ever shrink a component toward zero, so
@@ -12,8 +12,8 @@ from __future__ import annotations
 import math
 
 from follow.config.safety import SafetyConfig
-from follow.pid import clamp
-from follow.types import Telemetry, VelocityCommand
+from follow.control.pid import clamp
+from follow.core.types import Telemetry, VelocityCommand
 
 __all__ = ["clip_to_envelope", "telemetry_is_finite"]
 

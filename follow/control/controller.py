@@ -9,13 +9,13 @@
   moving target from straight behind it (positive: on the target's right).
 
 Each axis: PID with deadband, anti-windup and a filtered derivative on the measurement
-(``follow.pid``), then an output limit and a slew (acceleration) limit. The horizontal
+(``follow.control.pid``), then an output limit and a slew (acceleration) limit. The horizontal
 command is divided by the vehicle's measured speed ratio (``set_vehicle_speed_ratio``,
-``follow.speed_ratio``; bounded by ``max_speed_compensation``) before those limits. The
+``follow.estimation.speed_ratio``; bounded by ``max_speed_compensation``) before those limits. The
 loop may run faster than the tracker: an estimate seen again (same ``t_s``) updates P
 and I but not the derivative. No estimate, or a bad one, gives the zero command at once
 and resets the loops; the next engage ramps up from zero. Pure and synchronous:
-``step(estimate, dt_s)``. The safety filter (``follow.safety``) still bounds whatever
+``step(estimate, dt_s)``. The safety filter (``follow.safety.supervisor``) still bounds whatever
 comes out.
 """
 
@@ -28,9 +28,9 @@ from follow.config.controller import ControllerConfig
 from follow.config.errors import ConfigError
 from follow.config.loader import with_value
 from follow.config.safety import SafetyConfig
-from follow.estimator import wrap_deg
-from follow.pid import Pid, PidTerms, SlewLimiter, clamp
-from follow.types import TargetEstimate, VelocityCommand
+from follow.control.pid import Pid, PidTerms, SlewLimiter, clamp
+from follow.core.types import TargetEstimate, VelocityCommand
+from follow.estimation.estimator import wrap_deg
 
 __all__ = ["FollowController"]
 
@@ -124,7 +124,7 @@ class FollowController:
 
     def set_vehicle_speed_ratio(self, ratio: float) -> None:
         """The vehicle's measured achieved-over-commanded horizontal speed
-        (``follow.speed_ratio``); a bad value counts as 1.0. Kept across resets.
+        (``follow.estimation.speed_ratio``); a bad value counts as 1.0. Kept across resets.
 
         When the compensation changes, the forward integral moves toward zero by what
         keeps the forward command unchanged, never past zero. Growing, the compensation

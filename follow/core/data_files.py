@@ -15,7 +15,7 @@ from pathlib import Path
 
 __all__ = ["CHECKOUT_ROOT", "INSTALLED_ROOT", "data_root"]
 
-CHECKOUT_ROOT = Path(__file__).resolve().parents[1]
+CHECKOUT_ROOT = Path(__file__).resolve().parents[2]
 INSTALLED_ROOT = Path(sys.prefix) / "share" / "siamfollow"
 
 

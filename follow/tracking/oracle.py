@@ -11,7 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
-from follow.types import Frame
+from follow.core.types import Frame
 
 __all__ = ["OracleResult", "OracleSettings", "OracleTracker", "TruthLike", "box_iou"]
 

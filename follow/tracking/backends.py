@@ -10,9 +10,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from follow.app.oracle import OracleSettings, OracleTracker, TruthLike
 from follow.config import NanoTrackTrackerConfig, OracleTrackerConfig, SiamAPNTrackerConfig
-from follow.types import Frame
+from follow.core.types import Frame
+from follow.tracking.oracle import OracleSettings, OracleTracker, TruthLike
 
 __all__ = [
     "SiamAPNFrameTracker",

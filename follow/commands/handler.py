@@ -19,9 +19,10 @@ import math
 from collections.abc import Callable
 from typing import Any, Protocol
 
-from follow.cancellation import raise_if_cancel_requested
 from follow.config import ConfigError
-from follow.controller import FollowController
+from follow.control.controller import FollowController
+from follow.core.cancellation import raise_if_cancel_requested
+from follow.core.types import Frame
 from follow.mqtt.commands import (
     CancelCommand,
     Command,
@@ -31,7 +32,6 @@ from follow.mqtt.commands import (
     SelectCommand,
     SetCommand,
 )
-from follow.types import Frame
 
 __all__ = [
     "CommandHandler",

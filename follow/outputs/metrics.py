@@ -10,7 +10,7 @@ from typing import Generic, TypeVar
 
 import numpy as np
 
-from follow.types import FollowState
+from follow.core.types import FollowState
 
 __all__ = ["DecimatedSeries", "RunMetrics", "TrajectorySample", "peak_rss_mb"]
 

@@ -22,7 +22,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-from follow.types import Telemetry, VelocityCommand
+from follow.core.types import Telemetry, VelocityCommand
 
 __all__ = ["SpeedRatioEstimator"]
 

@@ -1,0 +1,1 @@
+"""Control: the PID visual-servoing controller and its one-axis PID."""

@@ -1,0 +1,2 @@
+"""The ground station's side: the MAVLink camera component for QGroundControl's
+click-to-track."""

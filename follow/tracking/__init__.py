@@ -1,0 +1,2 @@
+"""Tracker backends for the app and the replay: SiamAPN, NanoTrack v2 and the sim's
+oracle, built from the ``tracker`` config section."""
