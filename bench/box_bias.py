@@ -56,27 +56,28 @@ async def _fly(args: argparse.Namespace) -> tuple[list[Pair], dict[str, Any]]:
     )
     pairs: list[Pair] = []
     seen: set[int] = set()
-    tick = app._tick
+    step_tick = app.step.tick
 
-    async def observed_tick(now: float, dt_s: float) -> None:
-        await tick(now, dt_s)
-        track, source = app.live.track, app.source
+    def observed_tick(inputs: Any) -> Any:
+        out = step_tick(inputs)
+        now, track, source = inputs.t_s, app.step.track, app.source
         if track is None or source is None or track.frame_index in seen:
-            return
+            return out
         seen.add(track.frame_index)
         truth = source.truth_for(track.frame_index)  # type: ignore[attr-defined]
-        estimate, telemetry = app.live.estimate, app.live.telemetry
+        estimate, telemetry = app.step.estimate, app.step.telemetry
         if app.state != FollowState.FOLLOWING or truth is None or not truth.box_xywh_px:
-            return
+            return out
         if estimate is None:
-            return
+            return out
         true_ne = np.asarray(truth.target_position_ned_m[:2], dtype=float)
         sight = true_ne - np.array([telemetry.north_m, telemetry.east_m])
         unit = sight / max(float(np.linalg.norm(sight)), 1e-9)
         miss = np.array([estimate.target_north_m, estimate.target_east_m]) - true_ne
         pairs.append((now, track.box_xywh, truth.box_xywh_px, float(miss @ unit)))
+        return out
 
-    app._tick = observed_tick  # type: ignore[method-assign]
+    app.step.tick = observed_tick  # type: ignore[method-assign]
     summary = await app.run()
     learned = app.estimator.centre_height_m if app.estimator is not None else None
     summary["centre_height_m"] = None if learned is None else round(learned, 3)

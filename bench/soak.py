@@ -67,24 +67,24 @@ async def _operator(app: FollowApp, cycle_s: float, end_s: float, out: dict[str,
         seen = visible_truth_box(app)
         assert seen is not None
         frame, box = seen
-        ok, _ = await app.select_and_wait(box, frame)
-        if not ok or not await _wait(lambda: app.engage_blocker() is None, 20.0):
+        ok, _ = await app.operator.select_and_wait(box, frame)
+        if not ok or not await _wait(lambda: app.operator.engage_blocker() is None, 20.0):
             out["selects_failed"] += 1
-            await app.cancel_and_stop()
+            await app.operator.cancel_and_stop()
             continue
         app.metrics.last_setpoint_s = None  # this cycle's gaps only (not the idle time)
         app.metrics.largest_setpoint_gap_s = None
-        ok, reason = await app.engage()
+        ok, reason = await app.operator.engage()
         if not ok:
             out["engages_refused"].append(reason)
-            await app.cancel_and_stop()
+            await app.operator.cancel_and_stop()
             continue
         await asyncio.sleep(max(5.0, cycle_s - 8.0 - (time.monotonic() - t_cycle)))
         gap = app.metrics.largest_setpoint_gap_s
         out["cycle_gaps_ms"].append(None if gap is None else round(gap * 1000.0, 1))
         out["states_at_disengage"].append(app.state.value)
-        await app.disengage()
-        await app.cancel_and_stop()
+        await app.operator.disengage()
+        await app.operator.cancel_and_stop()
         out["cycles"] += 1
         await asyncio.sleep(0.5)  # re-select at once, while the target is still in view
 

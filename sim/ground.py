@@ -217,7 +217,8 @@ def _parcels(n: int, size_m: float, rng: np.random.Generator) -> np.ndarray:
                 if 0 <= y < side and 0 <= x < side:
                     src[y, x] = 0
                     placed.append((y, x, i))
-    _, labels = cv2.distanceTransformWithLabels(src, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+    _, raw = cv2.distanceTransformWithLabels(src, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+    labels = np.asarray(raw, dtype=np.intp)
     lut = np.zeros(int(labels.max()) + 1, np.int32)
     for y, x, i in placed:
         lut[labels[y, x]] = i

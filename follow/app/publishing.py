@@ -1,8 +1,8 @@
 """What the app shows the operator: the published state, the preview JPEG and the live
 status line.
 
-Each function takes the narrow inputs it needs (the supervisor's snapshot, the shared
-``LiveState``, an :class:`OperatorView`), never the app itself.
+Each function takes the narrow inputs it needs (the supervisor's snapshot, the pipeline's
+newest values as a :class:`PipelineView`, an :class:`OperatorView`), never the app itself.
 """
 
 from __future__ import annotations
@@ -15,15 +15,22 @@ from typing import Any, Protocol, TextIO
 
 import cv2
 
-from follow.app.live import LiveState
 from follow.app.tracking import TrackingStats
 from follow.config import MqttConfig
 from follow.core.cancellation import raise_if_cancel_requested
-from follow.core.types import FollowState, Frame
+from follow.core.types import (
+    FollowState,
+    Frame,
+    TargetEstimate,
+    Telemetry,
+    TrackUpdate,
+    VelocityCommand,
+)
 from follow.outputs.report import annotate_frame
 
 __all__ = [
     "OperatorView",
+    "PipelineView",
     "annotated_jpeg",
     "fmt",
     "preview_jpeg",
@@ -36,10 +43,30 @@ __all__ = [
 _log = logging.getLogger(__name__)
 
 
-class OperatorView(Protocol):
-    """What the preview and status loops read (``FollowApp`` provides it)."""
+class PipelineView(Protocol):
+    """The pipeline's newest values (``follow.pipeline.step.FollowStep`` has them)."""
 
-    live: LiveState
+    @property
+    def telemetry(self) -> Telemetry: ...
+
+    @property
+    def track(self) -> TrackUpdate | None: ...
+
+    @property
+    def estimate(self) -> TargetEstimate | None: ...
+
+    @property
+    def command(self) -> VelocityCommand: ...  # the newest safe command
+
+    @property
+    def sending(self) -> bool: ...
+
+
+class OperatorView(Protocol):
+    """What the preview and status loops read (``follow.app.adapters.AppView``)."""
+
+    @property
+    def step(self) -> PipelineView: ...
 
     @property
     def state(self) -> FollowState: ...
@@ -58,7 +85,7 @@ def fmt(value: float | None, spec: str) -> str:
 
 def state_dict(
     snapshot: dict[str, object],
-    live: LiveState,
+    live: PipelineView,
     stats: TrackingStats | None,
     faults: Sequence[str],
     fault_count: int,
@@ -127,10 +154,10 @@ def annotated_jpeg(
     view: OperatorView, frame: Frame, width_px: int, jpeg_quality: int
 ) -> bytes | None:
     """The frame annotated (box, score, state, command), resized and JPEG-encoded."""
-    track = view.live.track
+    track = view.step.track
     img = annotate_frame(
         frame.image_bgr, view.state, track.box_xywh if track else None,
-        track.score if track else None, view.live.command, view.world_time_s(),
+        track.score if track else None, view.step.command, view.world_time_s(),
     )  # fmt: skip
     width = min(width_px, frame.width_px)
     img = cv2.resize(img, (width, max(1, round(width * frame.height_px / frame.width_px))))

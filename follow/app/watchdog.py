@@ -13,10 +13,11 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from typing import Any
 
 from follow.safety.deadman import DeadManSwitch
 
-__all__ = ["Watchdog"]
+__all__ = ["Watchdog", "emergency_stop"]
 
 _log = logging.getLogger(__name__)
 
@@ -64,3 +65,17 @@ class Watchdog:
             except Exception:  # the watchdog must outlive whatever the link does
                 _log.exception("dead-man's switch action failed")
             self.tripped.set()
+
+
+def emergency_stop(link: Any, lateness_s: float) -> tuple[str, str | None]:
+    """From the watchdog thread: stop the vehicle through ``link``'s thread-safe emergency
+    stop (a zero setpoint, then hold) without the event loop. Returns what was done and,
+    where it failed, why; the state machine learns of the trip either way."""
+    outcome, error = "no flight link", None
+    if link is not None:
+        try:
+            outcome = link.emergency_stop()
+        except Exception as exc:  # the state machine must learn of the trip regardless
+            outcome, error = "failed", f"{type(exc).__name__}: {exc}"
+    _log.error("dead-man's switch: %s (loop %.2f s late)", outcome, lateness_s)
+    return outcome, error

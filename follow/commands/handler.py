@@ -53,7 +53,8 @@ ExchangeRecorder = Callable[[str, str, str, Any], None]
 class OperatorActions(Protocol):
     """What an operator's command may do to the app (``FollowApp`` provides it)."""
 
-    controller: FollowController
+    @property
+    def controller(self) -> FollowController: ...
 
     def latest_frame(self) -> Frame | None: ...
 
@@ -71,7 +72,7 @@ class OperatorActions(Protocol):
 
     async def hold(self, reason: str) -> tuple[bool, str]: ...
 
-    def record_operator(self, action: str, t_s: float | None = None, **fields: Any) -> None: ...
+    def set_params(self, params: dict[str, Any]) -> tuple[bool, str]: ...
 
 
 def validate_set_params(controller: FollowController, params: dict[str, Any]) -> str | None:
@@ -113,8 +114,6 @@ class CommandHandler:
             except Exception as exc:  # a command must never take the app down
                 _log.exception("%s command %s failed", via, command.name)
                 accepted, reason = False, f"{type(exc).__name__}: {exc}"
-            if accepted and isinstance(command, SetCommand):
-                self._actions.record_operator("set", params=dict(command.params))
             if not accepted:
                 self.refused(command.name, reason)
             self._exchange(via, "out", "reply", {"accepted": accepted, "reason": reason})
@@ -153,9 +152,7 @@ class CommandHandler:
         reason = validate_set_params(controller, command.as_dict())
         if reason is not None:
             return False, reason
-        for name, value in command.params:
-            controller.set_param(name, value)
-        return True, "set " + ", ".join(f"{k}={v}" for k, v in command.params)
+        return self._actions.set_params(dict(command.params))
 
     def _exchange(self, via: str, direction: str, topic: str, payload: Any) -> None:
         if self._record is not None:

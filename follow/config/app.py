@@ -15,7 +15,7 @@ from follow.config.recorder import RecorderConfig
 from follow.config.safety import SafetyConfig
 from follow.config.sim import SimConfig
 from follow.config.source import SimSourceConfig, SourceConfig
-from follow.config.tracker import OracleTrackerConfig, SiamAPNTrackerConfig, TrackerBackendConfig
+from follow.config.tracker import OracleTrackerConfig, TrackerBackendConfig
 from follow.config.ui import UiConfig
 
 __all__ = ["AppConfig"]
@@ -74,26 +74,19 @@ class AppConfig(Section):
             )
         return self
 
-    def tracker_lost_score(self) -> float | None:
-        """The tracker's low-frame threshold: ``tracker.lost_score``, or for SiamAPN with
-        it unset the value calibrated with its weights; None for the oracle."""
-        if isinstance(self.tracker, SiamAPNTrackerConfig):
-            return self.tracker.resolved_lost_score()
-        return getattr(self.tracker, "lost_score", None)
-
-    def effective_estimator(self) -> EstimatorConfig:
-        """The estimator settings the run uses: a SiamAPN frame below ``tracker.lost_score``
-        is a low frame (see ``tracker.lost_after_frames``) and never steers, whatever
-        ``estimator.min_score`` says."""
-        lost_score = self.tracker_lost_score()
+    def effective_estimator(self, lost_score: float | None) -> EstimatorConfig:
+        """The estimator settings the run uses: a frame below the tracker's ``lost_score``
+        (``follow.tracking.backends.lost_score_of``) is a low frame (see
+        ``tracker.lost_after_frames``) and never steers, whatever ``estimator.min_score``
+        says."""
         if lost_score is None or lost_score <= self.estimator.min_score:
             return self.estimator
         return self.estimator.model_copy(update={"min_score": float(lost_score)})
 
-    def effective_safety(self) -> SafetyConfig:
-        """The safety settings the run uses: a low SiamAPN frame (below ``tracker.lost_score``)
-        never counts as a confident frame for engaging or regaining the target."""
-        lost_score = self.tracker_lost_score()
+    def effective_safety(self, lost_score: float | None) -> SafetyConfig:
+        """The safety settings the run uses: a low frame (below the tracker's
+        ``lost_score``) never counts as a confident frame for engaging or regaining the
+        target."""
         if lost_score is None or lost_score <= self.safety.confirm_min_score:
             return self.safety
         return self.safety.model_copy(update={"confirm_min_score": float(lost_score)})

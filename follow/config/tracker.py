@@ -56,7 +56,7 @@ class SiamAPNTrackerConfig(Section):
         ge=0.0,
         le=1.0,
         description="A best score below this is a low frame; null: the value calibrated "
-        "with the weights (see resolved_lost_score).",
+        "with the weights (follow.tracking.backends.lost_score_of).",
     )
     lost_after_frames: int = Field(
         default=3,
@@ -83,24 +83,6 @@ class SiamAPNTrackerConfig(Section):
         le=1.0,
         description="Box size smoothing rate; null: the value tuned with the weights.",
     )
-
-    def resolved_lost_score(self) -> float:
-        """``lost_score``, or where it is null the threshold calibrated with the weights
-        (their ``inference`` metadata; the tracker's default for weights without one)."""
-        if self.lost_score is not None:
-            return self.lost_score
-        import tracker
-
-        if self.runtime == "onnxruntime" and self.onnx_dir is not None:
-            from tracker.onnx_runtime import onnx_inference_defaults
-
-            defaults = onnx_inference_defaults(self.onnx_dir)
-        else:
-            from tracker.weights import inference_defaults
-
-            defaults = inference_defaults(self.weights)
-        fallback = tracker.TrackerConfig().lost_score_threshold
-        return float(defaults.get("lost_score_threshold", fallback))
 
     @model_validator(mode="after")
     def _runtime_files(self) -> SiamAPNTrackerConfig:

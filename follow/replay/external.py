@@ -24,16 +24,18 @@ import numpy as np
 from follow.config import AppConfig, config_digest
 from follow.core.types import FlightMode, FollowState, Telemetry, TrackUpdate
 from follow.logs import LogError, Setpoint, read_tlog
+from follow.pipeline.operator import OperatorEvent
+from follow.pipeline.step import FollowStep, TickInput
 from follow.replay.compare import AXES, transitions
 from follow.replay.errors import ReplayError
 from follow.replay.frames import AnnotatedOutput
 from follow.replay.log_telemetry import LogTelemetry
-from follow.replay.pipeline import ReplayPipeline
 from follow.replay.plots import write_flight_plots
 from follow.replay.progress import ProgressBar
 from follow.replay.rows import ReplayRow, ReplayRowWriter
 from follow.replay.setup import ReplaySettings, camera_for
 from follow.replay.trackers import build_image_tracker, can_recentre, recentre
+from follow.tracking.backends import lost_score_of
 
 __all__ = ["replay_external"]
 
@@ -110,8 +112,8 @@ def replay_external(
         total = min(total, settings.max_frames) if total else settings.max_frames
     name = "mil" if settings.tracker == "recorded" else settings.tracker
     tracker = build_image_tracker(name, settings.weights, settings.device)
-    pipeline = ReplayPipeline(config, camera_for(config))
-    pipeline.can_recentre = can_recentre(tracker)
+    step = FollowStep(config, camera_for(config), lost_score_of(config.tracker))
+    searchable = can_recentre(tracker)
     out_dir.mkdir(parents=True, exist_ok=True)
     annotated = AnnotatedOutput(out_dir / "replay.mp4", fps) if settings.write_video else None
     writer = ReplayRowWriter(out_dir / "replay.jsonl")
@@ -131,11 +133,11 @@ def replay_external(
             t_s = i * period_s
             t_log = t_s + settings.time_offset_s
             outside_log += not telemetry.covers(t_log)
-            tel = _as_offboard(telemetry.at(t_log, t_s), pipeline.supervisor.commanding)
+            tel = _as_offboard(telemetry.at(t_log, t_s), step.supervisor.commanding)
             size = (int(image.shape[1]), int(image.shape[0]))
             if i == 0:
                 tracker.init(image, settings.init_box_xywh_px)
-                pipeline.select(t_s)
+                step.operate(OperatorEvent(t_s, "select"))
                 update = None
             else:
                 t0 = time.perf_counter()
@@ -146,20 +148,20 @@ def replay_external(
                 update = TrackUpdate(
                     1, i, t_s, t_s, box, float(result.score), bool(result.lost), infer_ms
                 )
-            out = pipeline.tick(t_s, period_s, tel, t_s, size, update)
-            if pipeline.search_pixel is not None:
-                recentre(tracker, pipeline.search_pixel)
-            if pipeline.state == FollowState.TRACKING:
-                blocker = pipeline.supervisor.engage_blocker(t_s)
+            out = step.tick(TickInput(t_s, period_s, tel, t_s, size, update, searchable))
+            if out.search_pixel is not None:
+                recentre(tracker, out.search_pixel)
+            if step.state == FollowState.TRACKING:
+                blocker = step.supervisor.engage_blocker(t_s)
                 if blocker is None:
-                    pipeline.engage(t_s)
+                    step.operate(OperatorEvent(t_s, "engage"))
                 else:
                     engage_blockers[blocker] = engage_blockers.get(blocker, 0) + 1
             row = ReplayRow(i, t_s, t_s, period_s, i, i, tel, out, None)
             writer.write(row)
             rows.append(row)
             if annotated is not None:
-                track = pipeline.track
+                track = step.track
                 box_px = track.box_xywh if track else None
                 score = track.score if track else None
                 annotated.annotation = (out.state, box_px, score, out.safe_command, t_s)

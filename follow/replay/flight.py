@@ -13,13 +13,14 @@ from typing import Any
 
 import numpy as np
 
-from follow.config import AppConfig, config_digest
+from follow.config import AppConfig, SiamAPNTrackerConfig, config_digest
 from follow.core.types import TrackUpdate
+from follow.pipeline.operator import OperatorEvent, recorded_events
+from follow.pipeline.step import FollowStep, TickInput
 from follow.recording import Recording, read_recording
 from follow.replay.compare import command_diff, state_diff, transitions
 from follow.replay.frames import AnnotatedOutput, FrameCursor
-from follow.replay.operator import OperatorAction, OperatorTimeline, operator_actions
-from follow.replay.pipeline import ReplayPipeline
+from follow.replay.operator import OperatorTimeline
 from follow.replay.plots import write_flight_plots
 from follow.replay.progress import ProgressBar
 from follow.replay.records import (
@@ -33,6 +34,7 @@ from follow.replay.records import (
 from follow.replay.rows import RecordedTick, ReplayRow, ReplayRowWriter
 from follow.replay.setup import ReplaySettings, camera_for
 from follow.replay.trackers import build_image_tracker, can_recentre, recentre
+from follow.tracking.backends import lost_score_of
 
 __all__ = ["replay_recording"]
 
@@ -49,6 +51,7 @@ class _Tick:
     camera_frame_index: int | None
     camera_t_capture_s: float | None
     camera_size_px: tuple[int, int] | None
+    can_search: bool | None  # as the live tick had it (None: a recording from before)
     recorded: RecordedTick
 
 
@@ -69,6 +72,7 @@ def _parse_tick(line: dict[str, Any]) -> _Tick:
         camera_frame_index=int(cam_i) if cam_i is not None else None,
         camera_t_capture_s=float(cam_t) if cam_t is not None else None,
         camera_size_px=(int(size[0]), int(size[1])) if size else None,
+        can_search=bool(line["can_search"]) if "can_search" in line else None,
         recorded=RecordedTick(
             command=command_from(line.get("command")),
             safe_command=command_from(line.get("safe_command")),
@@ -118,7 +122,7 @@ class _Retracker:
         self.generation = 0
         self.missing_frames = 0
 
-    def select(self, action: OperatorAction) -> None:
+    def select(self, action: OperatorEvent) -> None:
         index = int(action.fields.get("frame_index", -1))
         box = action.fields.get("box_xywh_px")
         image = self.cursor.get(index)
@@ -178,9 +182,10 @@ def replay_recording(
             ticks.append(_parse_tick(line))
         except (RecordError, KeyError, TypeError, ValueError):
             bad_ticks += 1
-    actions, bad_events = operator_actions(rec.events)
-    pipeline = ReplayPipeline(config, camera_for(config))
-    k = pipeline.estimator.camera.intrinsics
+    events, bad_events = recorded_events(rec.events)
+    step = FollowStep(config, camera_for(config), lost_score_of(config.tracker))
+    assert step.estimator is not None
+    k = step.estimator.camera.intrinsics
     default_size = (int(k.width_px), int(k.height_px))
     out_dir.mkdir(parents=True, exist_ok=True)
     fps = float(rec.manifest.get("video", {}).get("fps", 30.0) or 30.0)
@@ -190,10 +195,14 @@ def replay_recording(
     if video is not None:
         video.enabled = False  # frames before the first tick (take-off) are not drawn
     tracker = _Retracker(settings, cursor, config.tracker) if retrack else None
-    if tracker is not None:
-        pipeline.can_recentre = tracker.can_recentre
+    # Whether the tracker can be sent to search: the recorded tracker's as its config says
+    # (SiamAPN can), a re-run tracker's its own.
+    can_recentre = (
+        tracker.can_recentre if tracker is not None
+        else isinstance(config.tracker, SiamAPNTrackerConfig)
+    )  # fmt: skip
     timeline = OperatorTimeline(
-        actions, pipeline,
+        events, step,
         on_select=tracker.select if tracker else None,
         on_cancel=tracker.cancel if tracker else None,
     )  # fmt: skip
@@ -221,9 +230,14 @@ def replay_recording(
             if tracker is not None and update is not None:
                 update = tracker.update(update)
             size = tick.camera_size_px or cursor.size_px or default_size
-            out = pipeline.tick(tick.t_s, tick.dt_s, tick.telemetry, cam_t, size, update)
-            if tracker is not None and pipeline.search_pixel is not None:
-                tracker.recentre(pipeline.search_pixel)
+            can_search = cam_t is not None and can_recentre
+            if tick.can_search is not None and not retrack:
+                can_search = tick.can_search  # what the flight's tick had
+            out = step.tick(
+                TickInput(tick.t_s, tick.dt_s, tick.telemetry, cam_t, size, update, can_search)
+            )
+            if tracker is not None and out.search_pixel is not None:
+                tracker.recentre(out.search_pixel)
             row = ReplayRow(
                 index=i, t_s=tick.t_s, t_rel_s=tick.t_s - t0, dt_s=tick.dt_s,
                 frame_index=tick.frame_index, camera_frame_index=cam_index,
@@ -232,7 +246,7 @@ def replay_recording(
             writer.write(row)
             rows.append(row)
             if video is not None:
-                track = pipeline.track
+                track = step.track
                 video.annotation = (
                     out.state, track.box_xywh if track else None,
                     track.score if track else None, out.safe_command, tick.t_s - t0,
@@ -270,10 +284,10 @@ def replay_recording(
         ),
         "states_replayed": transitions(rows, recorded=False),
         "states_recorded": transitions(rows, recorded=True),
-        "final_state": pipeline.state.value,
+        "final_state": step.state.value,
         "operator_actions": timeline.applied,
         "runtime_set_params": [
-            {"t_rel_s": round(t - t0, 4), "name": n, "value": v} for t, n, v in pipeline.set_params
+            {"t_rel_s": round(t - t0, 4), "name": n, "value": v} for t, n, v in step.set_params
         ],
         "input_damage": {
             "damaged_lines": rec.damaged_lines,

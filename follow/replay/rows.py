@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import IO, Any
 
 from follow.core.types import FollowState, TargetEstimate, Telemetry, VelocityCommand
+from follow.pipeline.step import TickOutput
 from follow.recording.jsonable import to_jsonable
-from follow.replay.pipeline import TickOutput
 from follow.replay.records import command_to_dict
 
 __all__ = ["RecordedTick", "ReplayRow", "ReplayRowWriter"]
@@ -74,7 +74,7 @@ class ReplayRow:
                 "lost": out.track.lost if out.track else None,
                 "range_m": est.range_m if est else None,
                 "bearing_body_deg": est.bearing_body_deg if est else None,
-                "actions": list(out.actions),
+                "actions": list(out.action_names),
             },
             "recorded": None,
         }

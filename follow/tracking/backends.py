@@ -17,6 +17,7 @@ from follow.tracking.oracle import OracleSettings, OracleTracker, TruthLike
 __all__ = [
     "SiamAPNFrameTracker",
     "build_frame_tracker",
+    "lost_score_of",
     "siamapn_overrides",
     "weights_identity",
 ]
@@ -24,11 +25,33 @@ __all__ = [
 _log = logging.getLogger(__name__)
 
 
+def lost_score_of(config: AnyTrackerConfig) -> float | None:
+    """The tracker's low-frame threshold: ``tracker.lost_score``, or for SiamAPN with it
+    unset the value calibrated with its weights (their ``inference`` metadata; the
+    tracker's default for weights without one); None for the oracle."""
+    if isinstance(config, OracleTrackerConfig):
+        return None
+    if not isinstance(config, SiamAPNTrackerConfig) or config.lost_score is not None:
+        return config.lost_score
+    import tracker
+
+    if config.runtime == "onnxruntime" and config.onnx_dir is not None:
+        from tracker.onnx_runtime import onnx_inference_defaults
+
+        defaults = onnx_inference_defaults(config.onnx_dir)
+    else:
+        from tracker.weights import inference_defaults
+
+        defaults = inference_defaults(config.weights)
+    fallback = tracker.TrackerConfig().lost_score_threshold
+    return float(defaults.get("lost_score_threshold", fallback))
+
+
 def siamapn_overrides(config: SiamAPNTrackerConfig) -> dict[str, Any]:
     """The ``tracker.TrackerConfig`` fields an app config's SiamAPN section sets; the rest
     come from the network and its weights (``TrackerConfig.for_model``)."""
     overrides: dict[str, Any] = {
-        "lost_score_threshold": config.resolved_lost_score(),
+        "lost_score_threshold": lost_score_of(config),
         "lost_after_frames": config.lost_after_frames,
     }
     if config.precision != "fp32":

@@ -24,7 +24,7 @@ from enum import IntEnum
 
 from follow.core import FlightMode
 from sim.autopilot.commander import Commander, MavResult, OffboardSetpoint
-from sim.autopilot.config import AutopilotConfig
+from sim.autopilot.config import ARDUCOPTER_STREAM_RATES_HZ, AutopilotConfig
 from sim.autopilot.modes import LandedState, Px4Mode
 from sim.autopilot.params import ParamSpec, ParamStore
 from sim.dynamics import ControlTarget, Multicopter, MulticopterState
@@ -149,21 +149,6 @@ ARDUCOPTER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("SIM_BAT_DRAIN", 0.0),
     ParamSpec("SIM_BAT_MIN_PCT", 0.0),
 )
-
-# Copter's SRx_ defaults are 0: only HEARTBEAT goes out until a ground station asks.
-ARDUCOPTER_STREAM_RATES_HZ: dict[str, float] = {
-    "HEARTBEAT": 1.0,
-    "SYS_STATUS": 0.0,
-    "HOME_POSITION": 0.0,
-    "EXTENDED_SYS_STATE": 0.0,
-    "LOCAL_POSITION_NED": 0.0,
-    "ATTITUDE": 0.0,
-    "GLOBAL_POSITION_INT": 0.0,
-    "GPS_RAW_INT": 0.0,
-    "BATTERY_STATUS": 0.0,
-    "ALTITUDE": 0.0,
-    "EKF_STATUS_REPORT": 0.0,
-}
 
 # REQUEST_DATA_STREAM stream ids (MAV_DATA_STREAM) and the modelled messages in each of
 # ArduPilot's groups (SRx_EXT_STAT, SRx_POSITION, SRx_EXTRA1, SRx_EXTRA3; 0 means all).

@@ -7,7 +7,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
-__all__ = ["DEFAULT_STREAM_RATES_HZ", "AutopilotConfig", "AutopilotConfigError"]
+__all__ = [
+    "ARDUCOPTER_STREAM_RATES_HZ",
+    "DEFAULT_STREAM_RATES_HZ",
+    "AutopilotConfig",
+    "AutopilotConfigError",
+]
 
 # PX4's onboard-link rates (the link MAVSDK uses on 14540).
 DEFAULT_STREAM_RATES_HZ: Mapping[str, float] = MappingProxyType(
@@ -23,6 +28,23 @@ DEFAULT_STREAM_RATES_HZ: Mapping[str, float] = MappingProxyType(
         "BATTERY_STATUS": 1.0,
         "ALTITUDE": 10.0,
         "EKF_STATUS_REPORT": 0.0,  # ArduPilot's; PX4 sends none
+    }
+)
+
+# Copter's SRx_ defaults are 0: only HEARTBEAT goes out until a ground station asks.
+ARDUCOPTER_STREAM_RATES_HZ: Mapping[str, float] = MappingProxyType(
+    {
+        "HEARTBEAT": 1.0,
+        "SYS_STATUS": 0.0,
+        "HOME_POSITION": 0.0,
+        "EXTENDED_SYS_STATE": 0.0,
+        "LOCAL_POSITION_NED": 0.0,
+        "ATTITUDE": 0.0,
+        "GLOBAL_POSITION_INT": 0.0,
+        "GPS_RAW_INT": 0.0,
+        "BATTERY_STATUS": 0.0,
+        "ALTITUDE": 0.0,
+        "EKF_STATUS_REPORT": 0.0,
     }
 )
 
@@ -108,8 +130,6 @@ class AutopilotConfig:
     def default_rate_hz(self, name: str) -> float:
         """The personality's default rate of a stream (what SET_MESSAGE_INTERVAL 0 restores)."""
         if self.autopilot == "ardupilot":
-            from sim.autopilot.ardupilot import ARDUCOPTER_STREAM_RATES_HZ
-
             return ARDUCOPTER_STREAM_RATES_HZ[name]
         return DEFAULT_STREAM_RATES_HZ[name]
 

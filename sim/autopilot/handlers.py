@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -17,10 +17,36 @@ from sim.autopilot.telemetry import MESSAGE_IDS, autopilot_version
 from sim.autopilot.telemetry import build_message as build_stream_message
 
 if TYPE_CHECKING:
-    from sim.autopilot.link import MavlinkUdpLink
-    from sim.autopilot.vehicle import SimVehicle
+    import threading
 
-__all__ = ["MessageHandler"]
+    from sim.autopilot.commander import Commander
+    from sim.autopilot.config import AutopilotConfig
+    from sim.autopilot.link import MavlinkUdpLink
+    from sim.autopilot.params import ParamStore
+    from sim.autopilot.scheduler import PeriodicScheduler
+    from sim.autopilot.telemetry import Snapshot
+
+
+class HandledVehicle(Protocol):
+    """What the handlers use of the vehicle (``sim.autopilot.vehicle.SimVehicle``)."""
+
+    config: AutopilotConfig
+    commander: Commander
+    params: ParamStore
+    scheduler: PeriodicScheduler
+    lock: threading.RLock
+    uid: int
+
+    def snapshot(self) -> Snapshot: ...
+
+    def record_command(
+        self, link: str, source_system: int, command: int, params: Any, result: int
+    ) -> None: ...
+
+    def record_setpoint(self, msg: Any) -> None: ...
+
+
+__all__ = ["HandledVehicle", "MessageHandler"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -52,7 +78,7 @@ def _param_name(raw: Any) -> str:
 class MessageHandler:
     """Dispatches received messages to the commander, parameters and streams."""
 
-    def __init__(self, vehicle: SimVehicle) -> None:
+    def __init__(self, vehicle: HandledVehicle) -> None:
         self._vehicle = vehicle
         self._ardupilot = vehicle.config.autopilot == "ardupilot"
         self.ignored_setpoints = 0

@@ -113,9 +113,9 @@ def test_follows_arducopter_loses_the_target_and_yields_to_a_pilot(tmp_path: Pat
                     seen = visible_truth_box(app)
                     if seen is not None:
                         frame, box = seen
-                        ok, why = await app.select_and_wait(box, frame)
+                        ok, why = await app.operator.select_and_wait(box, frame)
                         for _ in range(25 if ok else 0):  # until the target is confirmed
-                            ok, why = await app.engage()
+                            ok, why = await app.operator.engage()
                             if ok:
                                 return
                             await asyncio.sleep(0.2)

@@ -61,7 +61,7 @@ def test_dead_mans_switch_then_pilot_takeover(tmp_path: Path) -> None:
 
             # The operator engages again; then a pilot's ground station commands Hold.
             async def engage() -> None:
-                while not (await app.engage())[0]:
+                while not (await app.operator.engage())[0]:
                     await asyncio.sleep(0.2)
 
             await asyncio.wait_for(engage(), 15.0)
@@ -78,7 +78,7 @@ def test_dead_mans_switch_then_pilot_takeover(tmp_path: Path) -> None:
                 pilot.mav.command_long_send(1, 1, 176, 0, 1 | 128, 4, 3, 0, 0, 0, 0)
                 await wait_until(lambda: app.state == FollowState.HOLD, 5.0, "HOLD on takeover")
                 out["takeover_reason"] = app.supervisor.transitions[-1].reason
-                out["sending_after_takeover"] = app.live.sending
+                out["sending_after_takeover"] = app.step.sending
                 await asyncio.sleep(6.0)
                 out["late_setpoints"] = [
                     r for r in vehicle_setpoints(config) if r.t_monotonic_s > t_pilot + 5.0

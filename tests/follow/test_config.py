@@ -311,16 +311,22 @@ def test_cross_field_errors_name_the_field_and_line(tmp_path: Path) -> None:
 
 
 def test_low_siamapn_frames_never_steer(tmp_path: Path) -> None:
+    from follow.tracking.backends import lost_score_of
+
     path = _write(tmp_path, "tracker:\n  type: siamapn\n  weights: w.pt\n  lost_score: 0.45\n")
     config = load_config(path, ["estimator.min_score=0.2"])
-    assert config.effective_estimator().min_score == pytest.approx(0.45)
+    lost = lost_score_of(config.tracker)
+    assert lost == pytest.approx(0.45)
+    assert config.effective_estimator(lost).min_score == pytest.approx(0.45)
     stricter = load_config(path, ["estimator.min_score=0.6"])
-    assert stricter.effective_estimator().min_score == pytest.approx(0.6)
-    assert config.effective_safety().confirm_min_score == pytest.approx(0.5)  # already above
+    assert stricter.effective_estimator(lost).min_score == pytest.approx(0.6)
+    assert config.effective_safety(lost).confirm_min_score == pytest.approx(0.5)  # already above
     strict_tracker = load_config(path, ["tracker.lost_score=0.8"])
-    assert strict_tracker.effective_safety().confirm_min_score == pytest.approx(0.8)
+    strict = lost_score_of(strict_tracker.tracker)
+    assert strict_tracker.effective_safety(strict).confirm_min_score == pytest.approx(0.8)
     oracle = load_config(_write(tmp_path, "tracker:\n  type: oracle\n", "o.yaml"))
-    assert oracle.effective_estimator() == oracle.estimator
+    assert lost_score_of(oracle.tracker) is None
+    assert oracle.effective_estimator(None) == oracle.estimator
 
 
 def test_override_of_a_section_type_drops_the_other_kinds_keys(tmp_path: Path) -> None:

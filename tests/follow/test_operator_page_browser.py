@@ -92,13 +92,13 @@ def test_drag_select_engage_disengage_in_chromium(tmp_path: Path) -> None:
         out: dict[str, Any] = {}
         async with running_app(config) as (app, _task):
             selections: list[tuple[Any, Any]] = []
-            real_select = app.select_and_wait
+            real_select = app.operator.select_and_wait
 
             async def seen_select(box: Any, frame: Any = None) -> tuple[bool, str]:
                 selections.append((box, frame))
                 return await real_select(box, frame)
 
-            app.select_and_wait = seen_select  # type: ignore[method-assign]
+            app.operator.select_and_wait = seen_select  # type: ignore[method-assign]
             driver = await _in_browser(headless_chromium, tmp_path / "chromium")
             try:
                 await _in_browser(driver.get, f"http://127.0.0.1:{port}/")
@@ -138,7 +138,9 @@ def test_drag_select_engage_disengage_in_chromium(tmp_path: Path) -> None:
                 )
                 out["selections"] = list(selections)
                 out["state_after_select"] = app.state
-                await wait_until(lambda: app.engage_blocker() is None, 30.0, "engage allowed")
+                await wait_until(
+                    lambda: app.operator.engage_blocker() is None, 30.0, "engage allowed"
+                )
                 await _in_browser(_click, driver, "engage")
                 await wait_until(lambda: app.state == FollowState.FOLLOWING, 15.0, "FOLLOWING")
                 out["page_state_following"] = await _wait_page(

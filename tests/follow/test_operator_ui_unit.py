@@ -192,8 +192,11 @@ class _Actions:
         self.calls.append(f"hold: {reason}")
         return True, reason
 
-    def record_operator(self, action: str, t_s: float | None = None, **fields: Any) -> None:
-        self.records.append((action, fields))
+    def set_params(self, params: dict[str, Any]) -> tuple[bool, str]:
+        for name, value in params.items():
+            self.controller.set_param(name, value)
+        self.records.append(("set", {"params": dict(params)}))
+        return True, "set"
 
 
 def test_command_handler_serialises_records_and_keeps_the_last_refusal() -> None:

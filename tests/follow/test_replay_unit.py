@@ -3,6 +3,7 @@ operator actions in time order, the pipeline's determinism, log modes, the progr
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import math
@@ -11,15 +12,17 @@ from typing import Any
 
 import pytest
 
-from follow.config import load_config
+from follow.config import SiamAPNTrackerConfig, load_config
 from follow.core.types import FlightMode, FollowState, Telemetry, VelocityCommand
+from follow.pipeline.operator import recorded_events
+from follow.pipeline.step import FollowStep, TickInput, TickOutput
 from follow.recording.jsonable import to_jsonable
 from follow.replay.log_telemetry import flight_mode_of
-from follow.replay.operator import OperatorTimeline, operator_actions
-from follow.replay.pipeline import ReplayPipeline, TickOutput
+from follow.replay.operator import OperatorTimeline
 from follow.replay.progress import ProgressBar
 from follow.replay.records import RecordError, telemetry_from, track_from
 from follow.replay.setup import camera_for
+from follow.tracking.backends import lost_score_of
 
 
 def _track_dict(box: tuple[float, ...], t_s: float, frame_index: int) -> dict[str, object]:
@@ -53,7 +56,7 @@ def test_operator_actions_sorted_by_time_and_malformed_counted() -> None:
         {"kind": "operator", "t_s": 1.0, "action": "select", "frame_index": 3},
         {"kind": "operator", "action": "cancel"},
     ]
-    actions, bad = operator_actions(events)
+    actions, bad = recorded_events(events)
     assert [a.action for a in actions] == ["select", "engage"] and bad == 1
     assert actions[0].fields == {"frame_index": 3}
 
@@ -65,16 +68,17 @@ def _flying(t_s: float) -> Telemetry:
 
 def _drive(
     ticks: int, overrides: tuple[str, ...] = (), lost_from: int | None = None
-) -> Iterator[tuple[ReplayPipeline, TickOutput]]:
+) -> Iterator[tuple[FollowStep, TickOutput]]:
     """Select at 0.05 s, engage at 0.5 s, and track a box moving right 1 px a tick (lost
-    from tick ``lost_from`` on); each tick's pipeline and output, at 30 Hz."""
+    from tick ``lost_from`` on); each tick's step and output, at 30 Hz."""
     config = load_config(None, ["camera.from_scenario=false", *overrides])
-    pipeline = ReplayPipeline(config, camera_for(config))
-    actions, _ = operator_actions([
+    step = FollowStep(config, camera_for(config), lost_score_of(config.tracker))
+    can_search = isinstance(config.tracker, SiamAPNTrackerConfig)  # the replay's rule
+    actions, _ = recorded_events([
         {"kind": "operator", "t_s": 0.05, "action": "select"},
         {"kind": "operator", "t_s": 0.5, "action": "engage"},
     ])  # fmt: skip
-    timeline = OperatorTimeline(actions, pipeline)
+    timeline = OperatorTimeline(actions, step)
     for i in range(ticks):
         t = i / 30.0
         timeline.apply_until(t, 0.0)
@@ -83,8 +87,9 @@ def _drive(
         if lost_from is not None and i >= lost_from:
             track |= {"lost": True, "score": -0.1}
         update = track_from(track)
-        tick = pipeline.tick(t, 1 / 30.0, _flying(t), t, (640, 480), update if i else None)
-        yield pipeline, tick
+        inputs = TickInput(t, 1 / 30.0, _flying(t), t, (640, 480), update if i else None)
+        tick = step.tick(dataclasses.replace(inputs, can_search=can_search))
+        yield step, tick
 
 
 def _run_pipeline() -> list[tuple[FollowState, VelocityCommand, bool]]:
@@ -104,8 +109,8 @@ def test_the_pipeline_follows_the_operator_and_is_deterministic() -> None:
 def _search_pixels(overrides: tuple[str, ...]) -> list[tuple[float, float] | None]:
     """Follow the box for 2 s, then lose it: the search pixel of each lost tick."""
     return [
-        pipeline.search_pixel
-        for pipeline, tick in _drive(90, overrides, lost_from=60)
+        tick.search_pixel
+        for _, tick in _drive(90, overrides, lost_from=60)
         if tick.state == FollowState.LOST
     ]
 

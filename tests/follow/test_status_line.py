@@ -9,13 +9,14 @@ from typing import Any
 
 import pytest
 
-from follow.app.live import LiveState
 from follow.app.publishing import status_loop
+from follow.config import load_config
 from follow.core.types import FollowState, Frame
+from follow.pipeline.step import FollowStep
 
 
 class _View:
-    live = LiveState()
+    step = FollowStep(load_config(None))
     state = FollowState.TRACKING
 
     def world_time_s(self) -> float:
