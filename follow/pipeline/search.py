@@ -1,7 +1,7 @@
 """Where in the frame to look for a lost target: the supervisor's prediction, projected.
 
-Used by ``follow.app.runtime.FollowApp._tick`` and ``follow.replay.pipeline.ReplayPipeline``
-alike, so that a replay sends its tracker where the flight's was sent.
+Used by ``follow.pipeline.step.FollowStep.tick``, which the live app and the replay both
+run, so that a replay sends its tracker where the flight's was sent.
 """
 
 from __future__ import annotations
