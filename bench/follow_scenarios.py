@@ -1,4 +1,4 @@
-"""Fly each of the five sim scenarios and print how well the app follows.
+"""Fly each of the sim scenarios and print how well the app follows.
 
     python bench/follow_scenarios.py [--tracker siamapn|oracle] [--duration S] [--only NAME ...]
 
@@ -9,8 +9,11 @@ alone), ``siamapn`` on the shipped checkpoint. Each scenario sets limits that ca
 its target (SCENARIO_OVERRIDES: a 12 m/s car needs more than the 6 m/s default, and a
 vehicle that flies 0.78 of its command needs a command limit of 1.28x the speed it must
 reach) and, for the fast ones, a stance that keeps it in view (farther, higher: the
-camera's pitch unchanged). One JSON line per scenario with the summary's figures, then a
-table.
+camera's pitch unchanged). The gimbal scenarios (``*_gimbal``: the camera on the sim
+vehicle's gimbal) fly twice, with the app pointing the gimbal (``gimbal.enabled``) and
+without (the gimbal stays at the camera's pitch). One JSON line per flight with the
+summary's figures, then a table; "centred x/y" are the shares of FOLLOWING frames with
+the target's centre in the central 30 % across and up and down.
 """
 
 from __future__ import annotations
@@ -55,26 +58,31 @@ SCENARIO_OVERRIDES: dict[str, tuple[str, ...]] = {
         "sim.vehicle_params={MPC_XY_VEL_MAX: 20}", "estimator.target_depth_m=4.4",
         "estimator.target_width_m=1.8", "estimator.target_height_m=1.5", *_FAST,
     ),
+    "walking_person_gimbal": (),
+    "runner_occlusion_gimbal": ("controller.forward.max_speed_m_s=6",),
+    "stance_change_gimbal": (),  # the scenario's operator changes the stance in flight
 }  # fmt: skip
 
 KEYS = (
     "distance_error_rms_m", "steady_state_distance_error_rms_m", "distance_error_max_m",
     "settle_time_s", "max_speed_m_s", "max_distance_to_target_m", "max_distance_following_m",
     "engage_fall_back_m",
-    "target_in_central_30pct_share", "track_losses", "state_durations_s",
+    "target_in_central_30pct_share", "following_centred_x_share",
+    "following_centred_y_share", "following_centred_share", "track_losses", "state_durations_s",
     "setpoint_rate_hz", "setpoint_largest_gap_ms", "vehicle_speed_ratio",
 )  # fmt: skip
 
 
 async def _fly(
-    name: str, tracker: str, duration_s: float, extra: list[str], autopilot: str
-) -> dict[str, Any]:
+    name: str, tracker: str, duration_s: float, extra: list[str], autopilot: str,
+    gimbal: bool,
+) -> dict[str, Any]:  # fmt: skip
     port = free_udp_port()
     overrides = [
         f"sim.scenario={REPO_ROOT / 'configs' / 'scenarios' / f'{name}.yaml'}",
         f"sim.api_port={port}", f"flight.url=udpin://127.0.0.1:{port}",
         "flight.land_on_exit=false", f"sim.vehicle_autopilot={autopilot}",
-        *SCENARIO_OVERRIDES[name], *extra,
+        f"gimbal.enabled={str(gimbal).lower()}", *SCENARIO_OVERRIDES[name], *extra,
     ]  # fmt: skip
     if tracker == "oracle":
         overrides.append("tracker.type=oracle")
@@ -112,28 +120,38 @@ def main() -> None:
     args = parser.parse_args()
     rows = []
     for name in args.only or list(SCENARIO_OVERRIDES):
-        t0 = time.monotonic()
-        out = asyncio.run(_fly(name, args.tracker, args.duration, args.set, args.autopilot))
-        out = {"scenario": name, "tracker": args.tracker, "autopilot": args.autopilot, **out}
-        print(json.dumps(out, default=str), flush=True)
-        print(f"  ({name}: {time.monotonic() - t0:.0f} s)", file=sys.stderr, flush=True)
-        rows.append(out)
+        for gimbal in (True, False) if name.endswith("_gimbal") else (False,):
+            t0 = time.monotonic()
+            out = asyncio.run(
+                _fly(name, args.tracker, args.duration, args.set, args.autopilot, gimbal)
+            )
+            out = {
+                "scenario": name, "gimbal": gimbal, "tracker": args.tracker,
+                "autopilot": args.autopilot, **out,
+            }  # fmt: skip
+            print(json.dumps(out, default=str), flush=True)
+            took_s = time.monotonic() - t0
+            print(f"  ({name}, gimbal {gimbal}: {took_s:.0f} s)", file=sys.stderr, flush=True)
+            rows.append(out)
     print(
-        "| scenario | RMS (m) | steady RMS (m) | steady max (m) | settle (s) | fall-back (m) "
-        "| max speed (m/s) | max range (m) | max range FOLLOWING (m) | centred | losses "
-        "| LOST (s) | HOLD (s) |"
+        "| scenario | gimbal | RMS (m) | steady RMS (m) | steady max (m) | settle (s) "
+        "| fall-back (m) | max speed (m/s) | max range (m) | max range FOLLOWING (m) "
+        "| centred | centred x | centred y | losses | LOST (s) | HOLD (s) |"
     )
-    print("|" + " --- |" * 13)
+    print("|" + " --- |" * 16)
     for r in rows:
         durations = r.get("state_durations_s") or {}
         print(
-            f"| {r['scenario']} | {_cell(r['distance_error_rms_m'])} "
+            f"| {r['scenario']} | {'on' if r['gimbal'] else '-'} "
+            f"| {_cell(r['distance_error_rms_m'])} "
             f"| {_cell(r['steady_state_distance_error_rms_m'])} "
             f"| {_cell(r['distance_error_max_m'])} | {_cell(r['settle_time_s'], '.1f')} "
             f"| {_cell(r['engage_fall_back_m'])} | {_cell(r['max_speed_m_s'], '.1f')} "
             f"| {_cell(r['max_distance_to_target_m'], '.1f')} "
             f"| {_cell(r.get('max_distance_following_m'), '.1f')} "
-            f"| {_cell(r['target_in_central_30pct_share'])} | {r['track_losses']} "
+            f"| {_cell(r['target_in_central_30pct_share'])} "
+            f"| {_cell(r['following_centred_x_share'])} "
+            f"| {_cell(r['following_centred_y_share'])} | {r['track_losses']} "
             f"| {_cell(durations.get('LOST'), '.1f')} | {_cell(durations.get('HOLD'), '.1f')} |"
         )
 

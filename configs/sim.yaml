@@ -22,6 +22,11 @@ controller:                    # keep the target near the image centre: for a ca
   follow_distance_m: 12.0        # pitched down by p, choose height ~ distance * tan(p)
   follow_height_m: 9.5
 
+gimbal:                        # point the vehicle's gimbal (docs/gimbal.md); the sim
+  enabled: false               #   vehicle carries one in the *_gimbal scenarios:
+  mode: pitch                  #   --set gimbal.enabled=true
+                               #   --set sim.scenario=configs/scenarios/walking_person_gimbal.yaml
+
 safety:
   max_horizontal_speed_m_s: 6.0
   max_vertical_speed_m_s: 2.0

@@ -25,6 +25,7 @@ share of the box's projected area (outside the image counts as hidden).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -32,7 +33,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from follow.core import CameraModel, Pose
+from follow.core import CameraModel, CameraMount, Pose
 from sim.draw import DrawItem, ProjectedItem, draw_item, project_items, shadow_polygons
 from sim.ground import GroundMap, ground_for
 from sim.scenario import Scenario
@@ -123,8 +124,15 @@ class SimCamera:
         *,
         vehicle_velocity_ned_m_s: np.ndarray | None = None,
         yaw_rate_rad_s: float = 0.0,
+        mount: CameraMount | None = None,
     ) -> RenderedFrame:
-        """Render the frame seen from ``pose`` at ``t_s``, with its ground truth."""
+        """Render the frame seen from ``pose`` at ``t_s``, with its ground truth.
+
+        ``mount``: the camera pointed so (a gimbal's actual attitude) from this frame on,
+        until another is given; None keeps the current one (the scenario's at first).
+        """
+        if mount is not None and mount != self.camera.mount:
+            self.camera = dataclasses.replace(self.camera, mount=mount)
         ms: dict[str, float] = {}
         t0 = time.perf_counter()
         img = self._render_ground(pose)

@@ -2,9 +2,12 @@
 
 A scenario is YAML with the top-level keys ``name``, ``seed``, ``duration_s``, ``camera``,
 ``world``, ``lighting``, ``targets`` (``targets[0]`` is the one to follow), ``occluders``,
-``distractors``, ``wind`` and ``vehicle``. Every model is frozen and rejects unknown keys.
-``load_scenario`` turns every problem into a :class:`ScenarioError` that names the file
-and the field.
+``distractors``, ``wind``, ``vehicle``, and optionally ``gimbal`` (the vehicle carries a
+camera gimbal) and ``operator`` (what the demo operator changes in flight). A file may
+start from another (``extends: walking_person.yaml``, relative to it): its mappings are
+merged key by key into the other's, anything else replaces. Every model is frozen and
+rejects unknown keys. ``load_scenario`` turns every problem into a
+:class:`ScenarioError` that names the file and the field.
 
 Coordinates are local NED metres with the origin at home; ``*_ne_m`` pairs are
 ``(north, east)``. Heights are metres above the ``down = 0`` ground plane.
@@ -24,9 +27,12 @@ __all__ = [
     "SCENARIO_DIR",
     "CameraConfig",
     "DistractorConfig",
+    "GimbalSpec",
     "LightingConfig",
     "Motion",
     "OccluderConfig",
+    "OperatorChange",
+    "OperatorScript",
     "RandomWalkMotion",
     "RoadConfig",
     "Scenario",
@@ -277,6 +283,37 @@ class VehicleConfig(_Model):
     takeoff_alt_m: float = Field(default=10.0, gt=0.0, le=500.0)
 
 
+class GimbalSpec(_Model):
+    """A stabilised pitch-yaw camera gimbal on the vehicle, managed by its autopilot
+    (Gimbal Protocol v2). It starts at the camera's ``pitch_down_deg``, looking ahead."""
+
+    pitch_min_deg: float = Field(default=-90.0, ge=-180.0, le=0.0, description="lowest pitch")
+    pitch_max_deg: float = Field(default=30.0, ge=0.0, le=180.0, description="highest pitch")
+    yaw_limit_deg: float = Field(
+        default=160.0, ge=0.0, le=180.0, description="yaw travel either side of the heading"
+    )
+    slew_rate_deg_s: float = Field(default=90.0, gt=0.0, le=1000.0, description="top speed")
+    lag_time_constant_s: float = Field(
+        default=0.08, ge=0.0, le=2.0, description="first-order lag toward the target"
+    )
+    attitude_rate_hz: float = Field(
+        default=20.0, gt=0.0, le=200.0, description="GIMBAL_DEVICE_ATTITUDE_STATUS rate"
+    )
+
+
+class OperatorChange(_Model):
+    """Parameters the demo operator sets, this long after it engaged."""
+
+    after_engage_s: float = Field(ge=0.0, le=3600.0)
+    set: dict[str, float] = Field(min_length=1, description="controller parameters by name")
+
+
+class OperatorScript(_Model):
+    """What the demo operator does in flight (in the order of ``after_engage_s``)."""
+
+    changes: tuple[OperatorChange, ...] = ()
+
+
 class Scenario(_Model):
     """One synthetic world: seed, camera, ground, lighting, objects, wind and start pose."""
 
@@ -291,6 +328,8 @@ class Scenario(_Model):
     distractors: tuple[DistractorConfig, ...] = ()
     wind: WindConfig = WindConfig()
     vehicle: VehicleConfig = VehicleConfig()
+    gimbal: GimbalSpec | None = None
+    operator: OperatorScript = OperatorScript()
 
     @model_validator(mode="after")
     def _look_like_exists(self) -> Scenario:
@@ -351,7 +390,42 @@ def load_scenario(path: str | Path) -> Scenario:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{p}: not valid YAML: {exc}") from exc
-    return scenario_from_dict(data, source=str(p))
+    return scenario_from_dict(_extended(data, p, ()), source=str(p))
+
+
+def _extended(data: object, path: Path, chain: tuple[Path, ...]) -> object:
+    """``data`` merged into the scenario it ``extends`` (recursively), else as it is."""
+    if not isinstance(data, dict) or "extends" not in data:
+        return data
+    base_name = data["extends"]
+    if not isinstance(base_name, str) or not base_name:
+        raise ScenarioError(f"{path}: extends: expected a file name, got {base_name!r}")
+    base_path = (path.parent / base_name).resolve()
+    if base_path in chain or base_path == path.resolve():
+        raise ScenarioError(f"{path}: extends: {base_name} extends this file again")
+    try:
+        base = yaml.safe_load(base_path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ScenarioError(
+            f"{path}: extends: cannot read {base_path}: {exc.strerror or exc}"
+        ) from exc
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{path}: extends: {base_path} is not valid YAML: {exc}") from exc
+    base = _extended(base, base_path, (*chain, path.resolve()))
+    if not isinstance(base, dict):
+        raise ScenarioError(f"{path}: extends: {base_path} is not a mapping")
+    own = {k: v for k, v in data.items() if k != "extends"}
+    return _merged(base, own)
+
+
+def _merged(base: dict[str, object], own: dict[str, object]) -> dict[str, object]:
+    out = dict(base)
+    for key, value in own.items():
+        below = out.get(key)
+        out[key] = (
+            _merged(below, value) if isinstance(below, dict) and isinstance(value, dict) else value
+        )
+    return out
 
 
 def resolve_scenario_path(name_or_path: str | Path) -> Path:

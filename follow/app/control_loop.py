@@ -5,9 +5,9 @@ Each tick reads the flight link's telemetry, the frame pump's newest frame and t
 tracking worker's newest result, hands them to the step, carries its actions out through
 the flight link (:class:`follow.app.link_actions.ActionRunner`), sends the step's command
 while the app streams, sends the tracker to search where the step says, feeds the
-dead-man once that safety work is done, and only then records the tick and samples the
-run's figures. Nothing of the decision is here: it is the step's, and the replay runs the
-same step on the recording.
+dead-man once that safety work is done, sends the gimbal's rates while the app holds the
+gimbal, and only then records the tick and samples the run's figures. Nothing of the
+decision is here: it is the step's, and the replay runs the same step on the recording.
 """
 
 from __future__ import annotations
@@ -83,6 +83,7 @@ class ControlLoop:
         self._block_next_tick_s = 0.0
         self._recorder_fault = False
         self._conflict_reported = False
+        self._gimbal_failing = False
 
     def block_next_tick(self, seconds: float) -> None:
         """Make the next tick block the event loop (the dead-man's test)."""
@@ -152,13 +153,36 @@ class ControlLoop:
         # The safety work of this tick is done (checks, filter, setpoint): only now may the
         # dead-man be fed. What follows (recording, figures) cannot hold the vehicle up.
         self.deadman.beat(self.clock())
+        if out.gimbal_command is not None:
+            await self._send_gimbal(out)
         for failure in worker.pop_failures():
             self._fault("tracker", failure)
         self._record(inputs, out, tel, frame)
         estimated = step.estimate.range_m if step.estimate else None
+        self.metrics.set_follow_distance(
+            now - self._start_s, step.controller.config.follow_distance_m
+        )
         self.sampler.sample(now - self._start_s, step.state, tel, frame, estimated)
         self._on_transitions()
         return out
+
+    async def _send_gimbal(self, out: TickOutput) -> None:
+        """The step's gimbal rates, while the app holds the gimbal; a failed send is a
+        fault once per run of failures (the gimbal's watch judges what follows)."""
+        gimbal = self.link.gimbal
+        if gimbal is None or not gimbal.in_control or out.gimbal_command is None:
+            return
+        try:
+            await gimbal.send_rates(out.gimbal_command)
+        except FlightLinkError as exc:
+            if not self._gimbal_failing:
+                self._fault("gimbal", str(exc))
+            self._gimbal_failing = True
+            return
+        self._gimbal_failing = False
+        recorder = self._recorder()
+        if recorder is not None:
+            recorder.record_setpoint(out.gimbal_command, self.clock())
 
     def _record(
         self, inputs: TickInput, out: TickOutput, tel: Telemetry, frame: Frame | None
@@ -189,4 +213,5 @@ class ControlLoop:
             camera_t_capture_s=inputs.frame_t_capture_s,
             camera_size_px=list(inputs.frame_size_px) if frame is not None else None,
             can_search=inputs.can_search,
+            gimbal_command=out.gimbal_command,
         )

@@ -1,12 +1,16 @@
-"""The demo's operator: select the sim scenario's target, then engage when allowed."""
+"""The demo's operator: select the sim scenario's target, engage when allowed, then make
+the scenario's scripted changes (``operator.changes``: controller parameters set some
+seconds after engaging, as an operator's ``set`` would)."""
 
 from __future__ import annotations
 
 import asyncio
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
+from follow.commands.handler import validate_set_params
+from follow.control.controller import FollowController
 from follow.core.types import FollowState, Frame
 
 __all__ = ["DemoTarget", "auto_select"]
@@ -30,11 +34,20 @@ class DemoTarget(Protocol):
 
     async def engage(self) -> tuple[bool, str]: ...
 
+    @property
+    def controller(self) -> FollowController: ...
+
+    def set_params(self, params: dict[str, Any]) -> tuple[bool, str]: ...
+
 
 async def auto_select(
-    app: DemoTarget, truth_for: Callable[[int], Any] | None, auto_engage: bool
+    app: DemoTarget,
+    truth_for: Callable[[int], Any] | None,
+    auto_engage: bool,
+    changes: Sequence[Any] = (),
 ) -> None:
-    """Select the target when the sim shows it mostly visible; engage if ``auto_engage``.
+    """Select the target when the sim shows it mostly visible; engage if ``auto_engage``,
+    then make ``changes`` (``sim.scenario.OperatorChange``: ``after_engage_s``, ``set``).
 
     ``truth_for(frame_index)`` is the sim camera's ground truth; without it (not the sim
     camera) the demo waits for a real operator instead.
@@ -59,5 +72,21 @@ async def auto_select(
             ok, reason = await app.engage()
             _log.info("auto-engage: %s", reason)
             if ok:
-                return
+                break
         await asyncio.sleep(0.1)
+    await _scripted(app, changes)
+
+
+async def _scripted(app: DemoTarget, changes: Sequence[Any]) -> None:
+    """Each change at its time after engage; a refused one is logged and skipped."""
+    loop = asyncio.get_running_loop()
+    engaged_s = loop.time()
+    for change in sorted(changes, key=lambda c: c.after_engage_s):
+        await asyncio.sleep(max(0.0, engaged_s + change.after_engage_s - loop.time()))
+        params = dict(change.set)
+        reason = validate_set_params(app.controller, params)
+        if reason is not None:
+            _log.error("scripted change %s refused: %s", params, reason)
+            continue
+        _accepted, reason = app.set_params(params)
+        _log.info("scripted change at %.0f s after engage: %s", change.after_engage_s, reason)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 from follow.core.types import VelocityCommand
-from follow.flight_link import FlightLinkError, MavsdkFlightLink
+from follow.flight_link import FlightLinkCommandError, FlightLinkError, MavsdkFlightLink
 from follow.pipeline.step import FollowStep
 from follow.safety import actions as act
 from follow.safety.deadman import DeadManSwitch
@@ -72,6 +72,12 @@ class ActionRunner:
             await link.land()
         elif isinstance(action, act.ReturnToLaunch):
             await link.return_to_launch()
+        elif isinstance(action, act.PointGimbal):
+            if link.gimbal is None:
+                raise FlightLinkCommandError("gimbal take_control", "NO_GIMBAL", "no gimbal link")
+            await link.gimbal.take_control()
+        elif isinstance(action, act.ReleaseGimbal) and link.gimbal is not None:
+            await link.gimbal.release_control()
 
     async def _withdraw(self) -> None:
         """Hold where the app owns the mode, else only zero the setpoint, command nothing."""

@@ -57,7 +57,7 @@ class OperatorFacade:
 
     def engage_blocker(self) -> str | None:
         """Why engaging would be refused now, or None."""
-        return self.step.supervisor.engage_blocker(self.clock())
+        return self.step.engage_blocker(self.clock())
 
     @property
     def controller(self) -> FollowController:

@@ -21,6 +21,7 @@ from follow.core.cancellation import raise_if_cancel_requested
 from follow.core.types import (
     FollowState,
     Frame,
+    GimbalCommand,
     TargetEstimate,
     Telemetry,
     TrackUpdate,
@@ -60,6 +61,12 @@ class PipelineView(Protocol):
 
     @property
     def sending(self) -> bool: ...
+
+    @property
+    def gimbal_pointing(self) -> bool: ...  # the app holds the gimbal and points it
+
+    @property
+    def gimbal_command(self) -> GimbalCommand: ...  # the gimbal's rates in force
 
 
 class OperatorView(Protocol):
@@ -123,6 +130,24 @@ def state_dict(
             "yaw_deg": round(tel.yaw_deg, 1),
             "battery_pct": tel.battery_remaining_pct,
         },
+        "gimbal": _gimbal(live),
+    }
+
+
+def _gimbal(live: PipelineView) -> dict[str, Any] | None:
+    """The gimbal's angles, who controls it and the app's rates; None without reports."""
+    tel = live.telemetry
+    if tel.t_gimbal_s <= 0.0:
+        return None
+    cmd = live.gimbal_command if live.gimbal_pointing else None
+    return {
+        "pitch_deg": round(tel.gimbal_pitch_deg, 1),
+        "yaw_deg": round(tel.gimbal_yaw_deg, 1),
+        "age_s": round(max(tel.t_s - tel.t_gimbal_s, 0.0), 2),
+        "controller": tel.gimbal_controller or None,
+        "pointing": live.gimbal_pointing,
+        "pitch_rate_deg_s": round(cmd.pitch_rate_deg_s, 2) if cmd else None,
+        "yaw_rate_deg_s": round(cmd.yaw_rate_deg_s, 2) if cmd else None,
     }
 
 
@@ -166,9 +191,11 @@ def annotated_jpeg(
 
 
 def status_text(view: OperatorView) -> str:
-    """One line: time, state, mode, height, range, score, tracker fps, command."""
+    """One line: time, state, mode, height, range, score, tracker fps, command (and the
+    gimbal's pitch/yaw where it reports)."""
     s = view.state_dict()
     tel = s["telemetry"]
+    gimbal = s.get("gimbal")
     return (
         f"[{view.world_time_s():6.1f}s] {s['state']:<9} "
         f"mode {tel['flight_mode']:<9} h {tel['height_m']:5.1f} m  "
@@ -176,6 +203,11 @@ def status_text(view: OperatorView) -> str:
         f"trk {fmt(s['tracker_fps'], '4.1f')} fps  "
         f"cmd fwd {s['command']['forward_m_s']:+4.1f} "
         f"yaw {s['command']['yaw_rate_deg_s']:+5.1f}"
+        + (
+            f"  gimbal {gimbal['pitch_deg']:+5.1f}/{gimbal['yaw_deg']:+5.1f}"
+            if gimbal is not None
+            else ""
+        )
     )
 
 

@@ -52,6 +52,7 @@ from follow.config import AppConfig, SiamAPNTrackerConfig, config_digest
 from follow.control.controller import FollowController
 from follow.core.types import FollowState, Frame
 from follow.estimation.estimator import TargetEstimator
+from follow.estimation.gimbal_attitude import GimbalAttitude, gimbal_mount
 from follow.flight_link import MavsdkFlightLink
 from follow.flight_link.blocking import DaemonExecutor
 from follow.outputs import summary
@@ -231,8 +232,10 @@ class FollowApp:
             tg.create_task(publishing.status_loop(self.view), name="status")
         if self.config.sim.select_target and not self.options.wait_select:
             truth_of = getattr(self.source, "truth_for", None)
+            changes = self.scenario.operator.changes if self.scenario is not None else ()
             tg.create_task(
-                auto_select(self.operator, truth_of, self.options.auto_engage), name="auto-select"
+                auto_select(self.operator, truth_of, self.options.auto_engage, changes),
+                name="auto-select",
             )
 
     async def _publish_final_state(self) -> None:
@@ -258,7 +261,9 @@ class FollowApp:
         # Building the sim camera takes seconds (its ground map): overlap it with connecting.
         source_ready = asyncio.ensure_future(asyncio.to_thread(self.source.__enter__))
         stack.push_async_callback(_close_when_started, source_ready, self.source)
-        self.link = MavsdkFlightLink(cfg.flight)
+        self.link = MavsdkFlightLink(
+            cfg.flight, gimbal=cfg.gimbal.enabled, gimbal_id=cfg.gimbal.gimbal_id
+        )
         await stack.enter_async_context(self.link)
         camera = self.scenario.camera_model() if cfg.camera.from_scenario else cfg.camera.model()
         self.step.use_camera(camera)
@@ -312,10 +317,16 @@ class FollowApp:
         self.commands = CommandHandler(self.operator, self._record_exchange)
 
     def _pose_for_camera(self) -> Any:
+        """The sim camera's pose now, from telemetry: the vehicle's, and the gimbal's
+        reported attitude where the link watches one."""
         tel = self.step.telemetry if self.link is None else self.link.telemetry()
         if not tel.connected:
             return None
-        return pose_from_telemetry(tel), self.world_time_s()
+        mount = None
+        if tel.t_gimbal_s > 0.0 and self.scenario is not None:
+            attitude = GimbalAttitude(tel.t_gimbal_s, tel.gimbal_pitch_deg, tel.gimbal_yaw_deg)
+            mount = gimbal_mount(self.scenario.camera_model().mount, attitude)
+        return pose_from_telemetry(tel), self.world_time_s(), mount
 
     # ---- take-off and landing (follow.app.flight_phases) ------------------------------
 

@@ -92,6 +92,13 @@ def register(subparsers: Any) -> None:
         "accepted (a pilot can take over in them)",
     )
     p.add_argument(
+        "--gimbal",
+        action="store_true",
+        help="carry a stabilised pitch/yaw camera gimbal (component 154) with the autopilot "
+        "as its MAVLink gimbal manager (Gimbal Protocol v2, as MAVSDK's Gimbal plugin uses); "
+        "a --scenario with a gimbal section carries its gimbal without the flag",
+    )
+    p.add_argument(
         "--command-log",
         metavar="FILE",
         default=None,
@@ -131,7 +138,13 @@ def _error(message: str) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from sim.autopilot import AutopilotConfig, ParamError, SimVehicle, SimVehicleError
+    from sim.autopilot import (
+        AutopilotConfig,
+        GimbalConfig,
+        ParamError,
+        SimVehicle,
+        SimVehicleError,
+    )
     from sim.autopilot.config import AutopilotConfigError
     from sim.dynamics import DynamicsConfig
 
@@ -142,7 +155,10 @@ def _run(args: argparse.Namespace) -> int:
     try:
         params = _parse_params(args.param)
         config = AutopilotConfig(
-            speed_factor=args.speed_factor, rc_present=args.rc, autopilot=args.autopilot
+            speed_factor=args.speed_factor,
+            rc_present=args.rc,
+            autopilot=args.autopilot,
+            gimbal=GimbalConfig(enabled=args.gimbal),
         )
         home = _parse_home(args.home)
         if home is not None:
@@ -168,7 +184,9 @@ def _run(args: argparse.Namespace) -> int:
                 scenario = load_scenario(args.scenario)
             except ScenarioError as exc:
                 return _error(str(exc))
-            vehicle = SimVehicle.from_scenario(scenario, params=params, **common)
+            vehicle = SimVehicle.from_scenario(
+                scenario, params=params, gimbal=True if args.gimbal else None, **common
+            )
         else:
             vehicle = SimVehicle(params=params, **common)
     except (ValueError, ParamError, AutopilotConfigError) as exc:
@@ -188,6 +206,8 @@ def _run(args: argparse.Namespace) -> int:
             return 1
         for line in vehicle.describe_links():
             _say(f"sim-vehicle: sending MAVLink on link {line}")
+        if vehicle.gimbal is not None:
+            _say("sim-vehicle: gimbal device 1/154, the autopilot (1/1) its gimbal manager")
         _say(
             f"sim-vehicle: connect MAVSDK with udpin://{args.host}:{args.api_port}; "
             "Ctrl-C or SIGTERM stops"

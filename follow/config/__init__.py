@@ -21,6 +21,7 @@ from follow.config.errors import ConfigError, ConfigIssue
 from follow.config.estimator import EstimatorConfig
 from follow.config.flight import FlightConfig
 from follow.config.gcs_camera import GcsCameraConfig
+from follow.config.gimbal import GimbalAxisConfig, GimbalConfig
 from follow.config.loader import (
     DEFAULT_CONFIG_PATH,
     REPO_ROOT,
@@ -61,6 +62,8 @@ __all__ = [
     "FlightConfig",
     "FolderSourceConfig",
     "GcsCameraConfig",
+    "GimbalAxisConfig",
+    "GimbalConfig",
     "LinearAxisConfig",
     "MqttConfig",
     "MqttTlsConfig",

@@ -10,6 +10,7 @@ from follow.config.controller import ControllerConfig
 from follow.config.estimator import EstimatorConfig
 from follow.config.flight import FlightConfig
 from follow.config.gcs_camera import GcsCameraConfig
+from follow.config.gimbal import GimbalConfig
 from follow.config.mqtt import MqttConfig
 from follow.config.recorder import RecorderConfig
 from follow.config.safety import SafetyConfig
@@ -45,6 +46,9 @@ class AppConfig(Section):
     controller: ControllerConfig = Field(
         default_factory=ControllerConfig, description="Visual servoing PID."
     )
+    gimbal: GimbalConfig = Field(
+        default_factory=GimbalConfig, description="Pointing the vehicle's gimbal."
+    )
     safety: SafetyConfig = Field(default_factory=SafetyConfig, description="Envelope and timeouts.")
     flight: FlightConfig = Field(default_factory=FlightConfig, description="Autopilot link.")
     mqtt: MqttConfig = Field(default_factory=MqttConfig, description="Operator link.")
@@ -63,6 +67,11 @@ class AppConfig(Section):
             raise ValueError("camera.from_scenario: needs the sim source (source.type: sim)")
         if self.flight.allow_takeoff and not self.flight.allow_arm:
             raise ValueError("flight.allow_takeoff: needs flight.allow_arm")
+        if self.gimbal.enabled and self.controller.vertical_mode == "centre":
+            raise ValueError(
+                "gimbal.enabled: the gimbal centres the target vertically; "
+                "controller.vertical_mode centre would too (use height)"
+            )
         band = self.safety
         if not band.min_height_m <= self.controller.follow_height_m <= band.max_height_m:
             raise ValueError(

@@ -13,14 +13,20 @@ from enum import Enum
 import numpy as np
 
 __all__ = [
+    "GIMBAL_APP_CONTROLS",
     "FlightMode",
     "FollowState",
     "Frame",
+    "GimbalCommand",
     "TargetEstimate",
     "Telemetry",
     "TrackUpdate",
     "VelocityCommand",
 ]
+
+
+GIMBAL_APP_CONTROLS = "app"
+"""``Telemetry.gimbal_controller`` when the gimbal manager reports this app in control."""
 
 
 class FollowState(str, Enum):
@@ -113,6 +119,25 @@ class VelocityCommand:
 
 
 @dataclass(frozen=True)
+class GimbalCommand:
+    """Gimbal angular rates (Gimbal Protocol v2's pitch-yaw rates): pitch up +, yaw right +
+    relative to the vehicle's heading."""
+
+    pitch_rate_deg_s: float = 0.0
+    yaw_rate_deg_s: float = 0.0
+
+    @staticmethod
+    def zero() -> GimbalCommand:
+        """Hold the gimbal where it is."""
+        return GimbalCommand()
+
+    @property
+    def is_finite(self) -> bool:
+        """True when neither rate is NaN or infinite."""
+        return math.isfinite(self.pitch_rate_deg_s) and math.isfinite(self.yaw_rate_deg_s)
+
+
+@dataclass(frozen=True)
 class Telemetry:
     """A snapshot of the vehicle's state as reported by the flight link."""
 
@@ -150,6 +175,14 @@ class Telemetry:
     # A second autopilot on the link (two sources of the autopilot's ids, or its HEARTBEAT
     # changing kind), naming both; empty while there is none. It stays until the link closes.
     link_conflict: str = ""
+    # The gimbal (Gimbal Protocol v2), where the link points one: its attitude (pitch from
+    # the horizon, up +; yaw from the heading, right +; NaN before the first report), when
+    # that was last reported (monotonic), and who controls it: "" nobody or not known,
+    # GIMBAL_APP_CONTROLS ("app") this app, else "system S component C".
+    gimbal_pitch_deg: float = math.nan
+    gimbal_yaw_deg: float = math.nan
+    t_gimbal_s: float = 0.0
+    gimbal_controller: str = ""
 
     @property
     def height_m(self) -> float:
@@ -197,6 +230,9 @@ class TargetEstimate:
     target_east_m: float = math.nan
     vehicle_height_m: float = math.nan  # vehicle height above home when the box was seen
     vehicle_yaw_deg: float = math.nan  # vehicle heading when the box was seen
+    # The box centre's line of sight from the horizon when it was seen (deg, up +: a
+    # target below the vehicle has a negative one), smoothed as the other angles are.
+    los_pitch_deg: float = math.nan
 
 
 @dataclass(frozen=True)

@@ -29,10 +29,15 @@ Per accepted box:
    filter restarts on the new box (the tracker may be right and we wrong).
 4. An alpha-beta filter on the target's ground position (NED) smooths it and estimates
    its velocity, clamped to ``max_target_speed_m_s``.
+
+With a gimbal, each box is cast from the camera as the gimbal held it when the frame was
+taken (``update(..., mount=...)``: the caller interpolates the gimbal's reported attitude
+to the frame's time), so the range and the bearing stay right while the gimbal moves.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass
@@ -41,7 +46,7 @@ from typing import Protocol
 import numpy as np
 
 from follow.config.estimator import EstimatorConfig
-from follow.core.geometry import CameraModel, Pose
+from follow.core.geometry import CameraModel, CameraMount, Pose
 from follow.core.types import TargetEstimate, Telemetry
 
 __all__ = ["TargetEstimator", "TrackResultLike", "wrap_deg"]
@@ -78,6 +83,7 @@ class _FilterState:
     bearing_deg: float
     elevation_deg: float
     bearing_body_deg: float
+    los_pitch_deg: float
 
 
 @dataclass(frozen=True)
@@ -91,7 +97,8 @@ class TargetEstimator:
     """Turns tracker results into ``TargetEstimate`` values (see the module docstring)."""
 
     def __init__(self, camera: CameraModel, config: EstimatorConfig | None = None) -> None:
-        self.camera = camera
+        self.camera = camera  # as mounted: its mount is the one without a gimbal's report
+        self._view = camera  # the camera as it was for the box being judged
         self.config = config or EstimatorConfig()
         self._state: _FilterState | None = None
         self._gated_in_a_row = 0
@@ -126,13 +133,16 @@ class TargetEstimator:
         frame_size: tuple[int, int],
         telemetry: Telemetry,
         t_s: float,
+        mount: CameraMount | None = None,
     ) -> TargetEstimate | None:
         """One tracker result (None: no result this frame) to an estimate, or None.
 
         ``frame_size`` is ``(width_px, height_px)`` of the frame the box refers to; boxes
-        are rescaled to the camera model's resolution.
+        are rescaled to the camera model's resolution. ``mount`` is the camera's mount
+        when the frame was taken (a gimbal's attitude then); None: the camera's own.
         """
         cfg = self.config
+        self._view = self._camera_with(mount)
         if self._state is not None and not t_s - self._state.t_s <= cfg.stale_after_s:
             self._restart()
         box = self._usable_box(result, frame_size)
@@ -152,12 +162,23 @@ class TargetEstimator:
         self._filter(box, measured, pose, t_s)
         return self._estimate(float(result.score), measured.range_source, pose)
 
+    def _camera_with(self, mount: CameraMount | None) -> CameraModel:
+        if mount is None or mount == self.camera.mount:
+            return self.camera
+        return dataclasses.replace(self.camera, mount=mount)
+
     def pixel_of(
-        self, north_m: float, east_m: float, telemetry: Telemetry, frame_size: tuple[int, int]
+        self,
+        north_m: float,
+        east_m: float,
+        telemetry: Telemetry,
+        frame_size: tuple[int, int],
+        mount: CameraMount | None = None,
     ) -> tuple[float, float] | None:
         """Where a target standing at (``north_m``, ``east_m``) appears in a frame of
-        ``frame_size`` (``(width_px, height_px)``): the pixel of its box centre, or None
-        when it is behind the camera, outside the frame or the pose is unknown.
+        ``frame_size`` (``(width_px, height_px)``) taken with ``mount`` (None: the
+        camera's own): the pixel of its box centre, or None when it is behind the camera,
+        outside the frame or the pose is unknown.
 
         The centre is taken at the learned ``centre_height_m`` above the ground (half of
         ``target_height_m`` before one is learned).
@@ -172,7 +193,7 @@ class TargetEstimator:
         rise_m = self._centre_height_m
         rise_m = cfg.target_height_m / 2.0 if rise_m is None else rise_m
         point = np.array([[north_m, east_m, cfg.ground_down_m - rise_m]])
-        uv, _depth = self.camera.project(point, pose)
+        uv, _depth = self._camera_with(mount).project(point, pose)
         u, v = (float(x) for x in uv[0])
         k = self.camera.intrinsics
         if not (math.isfinite(u) and math.isfinite(v)):
@@ -247,8 +268,8 @@ class TargetEstimator:
         horizontal distance (from its feet), bounded to (0, ``target_height_m``]."""
         cfg = self.config
         x, y, w, h = box
-        origin = self.camera.camera_position_ned(pose)
-        ray = self.camera.pixel_ray_ned(x + w / 2.0, y + h / 2.0, pose)
+        origin = self._view.camera_position_ned(pose)
+        ray = self._view.pixel_ray_ned(x + w / 2.0, y + h / 2.0, pose)
         horiz = math.hypot(float(ray[0]), float(ray[1]))
         if horiz <= 1e-9:
             return None
@@ -286,10 +307,10 @@ class TargetEstimator:
         ``min_ray_depression_deg`` of the horizon, missing the plane, or landing beyond
         ``max_ground_range_m``."""
         cfg = self.config
-        ray = self.camera.pixel_ray_ned(u_px, v_px, pose)
+        ray = self._view.pixel_ray_ned(u_px, v_px, pose)
         if _depression_deg(ray) < cfg.min_ray_depression_deg:
             return None
-        point = self.camera.ground_point(u_px, v_px, pose, plane_down_m)
+        point = self._view.ground_point(u_px, v_px, pose, plane_down_m)
         if point is None:
             return None
         horiz = math.hypot(float(ray[0]), float(ray[1]))
@@ -312,8 +333,8 @@ class TargetEstimator:
             distance_m = k.fx_px * cfg.target_width_m / w
             if y > cfg.border_margin_px:  # only the bottom is cut: centre from the aspect prior
                 v_centre = y + min(h, w * cfg.target_height_m / cfg.target_width_m) / 2.0
-        ray = self.camera.pixel_ray_ned(x + w / 2.0, v_centre, pose)
-        point = self.camera.camera_position_ned(pose) + distance_m * ray
+        ray = self._view.pixel_ray_ned(x + w / 2.0, v_centre, pose)
+        point = self._view.camera_position_ned(pose) + distance_m * ray
         if not np.all(np.isfinite(point)):
             return None
         return _Measurement(float(point[0]), float(point[1]), "box")
@@ -353,25 +374,28 @@ class TargetEstimator:
 
     def _angles(
         self, box: tuple[float, float, float, float], pose: Pose
-    ) -> tuple[float, float, float]:
+    ) -> tuple[float, float, float, float]:
+        """The box centre's bearing and elevation in the camera, its horizontal bearing
+        from the heading and its line of sight's pitch from the horizon (deg)."""
         x, y, w, h = box
         u_c, v_c = x + w / 2.0, y + h / 2.0
-        bearing, elevation = self.camera.pixel_angles_deg(u_c, v_c)
-        ray = self.camera.pixel_ray_ned(u_c, v_c, pose)
+        bearing, elevation = self._view.pixel_angles_deg(u_c, v_c)
+        ray = self._view.pixel_ray_ned(u_c, v_c, pose)
         azimuth = math.degrees(math.atan2(float(ray[1]), float(ray[0])))
-        return bearing, elevation, wrap_deg(azimuth - math.degrees(pose.yaw_rad))
+        los_pitch = -_depression_deg(ray)
+        return bearing, elevation, wrap_deg(azimuth - math.degrees(pose.yaw_rad)), los_pitch
 
     def _filter(
         self, box: tuple[float, float, float, float], measured: _Measurement, pose: Pose, t_s: float
     ) -> None:
         cfg = self.config
-        bearing, elevation, bearing_body = self._angles(box, pose)
+        bearing, elevation, bearing_body, los_pitch = self._angles(box, pose)
         state = self._state
         if state is None or t_s <= state.t_s:
             if state is None:
                 self._state = _FilterState(
                     t_s, measured.north_m, measured.east_m, 0.0, 0.0, box,
-                    bearing, elevation, bearing_body,
+                    bearing, elevation, bearing_body, los_pitch,
                 )  # fmt: skip
             return
         dt = t_s - state.t_s
@@ -391,6 +415,7 @@ class TargetEstimator:
         state.box_xywh_px = box
         state.bearing_deg += a * wrap_deg(bearing - state.bearing_deg)
         state.elevation_deg += a * (elevation - state.elevation_deg)
+        state.los_pitch_deg += a * (los_pitch - state.los_pitch_deg)
         state.bearing_body_deg = wrap_deg(
             state.bearing_body_deg + a * wrap_deg(bearing_body - state.bearing_body_deg)
         )
@@ -418,6 +443,7 @@ class TargetEstimator:
             target_east_m=state.east_m,
             vehicle_height_m=pose.height_m,
             vehicle_yaw_deg=math.degrees(pose.yaw_rad),
+            los_pitch_deg=state.los_pitch_deg,
         )
 
 

@@ -40,6 +40,7 @@ from follow.flight_link.errors import (
     FlightLinkOffboardError,
     FlightLinkPortInUseError,
 )
+from follow.flight_link.gimbal import GimbalLink
 from follow.flight_link.sources import SourceWatch
 from follow.flight_link.streams import TelemetryStreams
 from follow.flight_link.telemetry_fold import TelemetryFold
@@ -136,8 +137,15 @@ class MavsdkFlightLink:
         *,
         require_health: bool = True,
         clock_s: Callable[[], float] = time.monotonic,
+        gimbal: bool = False,
+        gimbal_id: int | None = None,
     ) -> None:
+        """``gimbal``: also watch and command the vehicle's gimbal (``self.gimbal``, a
+        ``follow.flight_link.gimbal.GimbalLink``), ``gimbal_id`` or the only one."""
         self.config = config
+        self._gimbal_wanted = (gimbal, gimbal_id)
+        self.gimbal: GimbalLink | None = None
+        self._own_ids = (0, 0)
         self.require_health = require_health
         self._clock_s = clock_s
         self._fold = TelemetryFold()
@@ -244,6 +252,9 @@ class MavsdkFlightLink:
             self._observe_mode, self.config, self._clock_s, self._updated,
         )  # fmt: skip
         self._tasks += self._streams.start(self.autopilot)
+        if self._gimbal_wanted[0]:
+            self.gimbal = GimbalLink(raw_system, self._fold, self._gimbal_wanted[1],
+                                     self._own_ids, self._calls, self._clock_s)  # fmt: skip
         try:
             await self._watch_for_a_second_autopilot()
             if not self.require_health:
@@ -339,7 +350,11 @@ class MavsdkFlightLink:
         Offboard left on gets a zero setpoint, then is stopped (Hold) while the vehicle
         is in the mode the link set; in any other mode no mode is commanded.
         """
-        if self._offboard_active and self.silent_s() > _EXIT_STEP_TIMEOUT_S:
+        silent = self.silent_s() > _EXIT_STEP_TIMEOUT_S
+        if self.gimbal is not None:  # zero rates and release, unless the vehicle is gone
+            await self.gimbal.close(None if silent else _EXIT_STEP_TIMEOUT_S)
+            self.gimbal = None
+        if self._offboard_active and silent:
             _log.info("vehicle silent for %.1f s: no zero setpoint or Hold at close",
                       self.silent_s())  # fmt: skip
         elif self._offboard_active:
@@ -373,6 +388,7 @@ class MavsdkFlightLink:
     def _new_mavsdk(self) -> Mavsdk:
         route_mavsdk_logs()
         config = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
+        self._own_ids = (int(config.system_id), int(config.component_id))
         self.mavsdk_instances_created += 1
         return Mavsdk(config)
 

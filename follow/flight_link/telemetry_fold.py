@@ -177,6 +177,20 @@ class TelemetryFold:
         with self._lock:
             self._values["link_conflict"] = str(conflict)
 
+    def on_gimbal_attitude(self, pitch_deg: float, yaw_deg: float, now_s: float) -> None:
+        """GIMBAL_DEVICE_ATTITUDE_STATUS as pitch from the horizon and yaw from the
+        heading (deg); stamped only when both are finite."""
+        if math.isfinite(pitch_deg) and math.isfinite(yaw_deg):
+            self._set(
+                now_s, gimbal_pitch_deg=float(pitch_deg), gimbal_yaw_deg=float(yaw_deg),
+                t_gimbal_s=now_s,
+            )  # fmt: skip
+
+    def on_gimbal_controller(self, controller: str) -> None:
+        """Who the gimbal manager says controls the gimbal ("", "app", "system S ...")."""
+        with self._lock:
+            self._values["gimbal_controller"] = str(controller)
+
     def on_connected(self, connected: bool, now_s: float) -> None:
         """The system's connection state; not telemetry, so ``last_update_s`` stays."""
         del now_s

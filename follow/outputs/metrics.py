@@ -81,6 +81,12 @@ class RunMetrics:
     frames_total: int = 0
     frames_target_visible: int = 0
     frames_in_centre: int = 0
+    # FOLLOWING frames alone (not LOST): how many, and with the target's box centre within
+    # the central fraction across (x), up and down (y) and both.
+    following_frames: int = 0
+    following_centred_x: int = 0
+    following_centred_y: int = 0
+    following_centred_both: int = 0
     track_losses: int = 0
     setpoints_sent: int = 0
     first_setpoint_s: float | None = None
@@ -108,6 +114,7 @@ class RunMetrics:
     )
 
     def __post_init__(self) -> None:
+        self._distance_changed_s = -math.inf
         self._samples: DecimatedSeries[TrajectorySample] = DecimatedSeries(self.max_samples)
         self._latency_ms: DecimatedSeries[float] = DecimatedSeries(self.max_samples)
         self._gaps_ms: DecimatedSeries[float] = DecimatedSeries(self.max_samples)
@@ -121,6 +128,14 @@ class RunMetrics:
     def frame_to_setpoint_ms(self) -> list[float]:
         """The kept frame-to-setpoint latencies (decimated on long flights)."""
         return self._latency_ms.items
+
+    def set_follow_distance(self, t_s: float, distance_m: float) -> None:
+        """The follow distance the controller holds from ``t_s`` on (an operator may change
+        it in flight): errors are measured against it, and the steady-state figures count
+        again from ``settle_s`` after the change."""
+        if distance_m != self.follow_distance_m:
+            self.follow_distance_m = distance_m
+            self._distance_changed_s = t_s
 
     def on_state(self, t_s: float, state: FollowState) -> None:
         """Record a state transition (for durations and loss counts)."""
@@ -157,6 +172,8 @@ class RunMetrics:
         if state not in (FollowState.FOLLOWING, FollowState.LOST):
             return None
         self.frames_total += 1
+        following = state == FollowState.FOLLOWING
+        self.following_frames += following
         if box_xywh_px is None:
             return None
         self.frames_target_visible += 1
@@ -164,8 +181,13 @@ class RunMetrics:
         ex = (x + w / 2.0 - width_px / 2.0) / width_px
         ey = (y + h / 2.0 - height_px / 2.0) / height_px
         half = self.central_fraction / 2.0
-        if abs(ex) <= half and abs(ey) <= half:
+        in_x, in_y = abs(ex) <= half, abs(ey) <= half
+        if in_x and in_y:
             self.frames_in_centre += 1
+        if following:
+            self.following_centred_x += in_x
+            self.following_centred_y += in_y
+            self.following_centred_both += in_x and in_y
         return math.hypot(ex, ey)
 
     def add_sample(self, sample: TrajectorySample) -> None:
@@ -211,7 +233,7 @@ class RunMetrics:
             self.first_inside_after_outside_s = None
         elif self.first_inside_after_outside_s is None:
             self.first_inside_after_outside_s = t_s
-        if t_s >= self.engaged_s + self.settle_s:
+        if t_s >= max(self.engaged_s, self._distance_changed_s) + self.settle_s:
             self.steady_error_sq_sum_m2 += error_m * error_m
             self.steady_error_count += 1
             self.steady_error_max_m = max(self.steady_error_max_m or 0.0, abs(error_m))
@@ -234,6 +256,9 @@ class RunMetrics:
         if self._state is not None:
             out[self._state.value] += max(0.0, end_s - self._state_since_s)
         return out
+
+    def _following_share(self, count: int) -> float | None:
+        return count / self.following_frames if self.following_frames else None
 
     def summary(self, end_s: float) -> dict[str, object]:
         """The reduced figures (JSON-ready)."""
@@ -268,6 +293,10 @@ class RunMetrics:
             "target_in_central_30pct_share": self.frames_in_centre / self.frames_total
             if self.frames_total
             else None,
+            "following_frames": self.following_frames,
+            "following_centred_x_share": self._following_share(self.following_centred_x),
+            "following_centred_y_share": self._following_share(self.following_centred_y),
+            "following_centred_share": self._following_share(self.following_centred_both),
             "setpoints_sent": self.setpoints_sent,
             "setpoint_rate_hz": (self.setpoints_sent - 1) / span if span > 0 else 0.0,
             "setpoint_largest_gap_ms": gap * 1000.0 if gap is not None else None,

@@ -23,16 +23,28 @@ from typing import Any
 
 from follow.config import AppConfig
 from follow.control.controller import FollowController
-from follow.core.geometry import CameraModel
-from follow.core.types import FollowState, TargetEstimate, Telemetry, TrackUpdate, VelocityCommand
+from follow.control.gimbal import GimbalController
+from follow.core.geometry import CameraModel, CameraMount
+from follow.core.types import (
+    FollowState,
+    GimbalCommand,
+    TargetEstimate,
+    Telemetry,
+    TrackUpdate,
+    VelocityCommand,
+)
 from follow.estimation.estimator import TargetEstimator
+from follow.estimation.gimbal_attitude import GimbalAttitudeHistory, gimbal_mount
 from follow.estimation.speed_ratio import SpeedRatioEstimator
 from follow.pipeline.operator import OperatorEvent, OperatorOutcome
 from follow.pipeline.search import lost_target_pixel
 from follow.safety import actions as act
+from follow.safety.gimbal_watch import GimbalWatch
 from follow.safety.supervisor import SafetySupervisor
 
 __all__ = ["FollowStep", "TickInput", "TickOutput"]
+
+_ENGAGED = (FollowState.FOLLOWING, FollowState.LOST)
 
 
 @dataclass(frozen=True)
@@ -68,6 +80,7 @@ class TickOutput:
     sending: bool  # whether the command goes to the vehicle
     actions: tuple[act.Action, ...] = ()  # for the flight link, in order
     search_pixel: tuple[float, float] | None = None  # where the tracker is sent to look
+    gimbal_command: GimbalCommand | None = None  # the gimbal's rates; None: not pointed
 
     @property
     def action_names(self) -> tuple[str, ...]:
@@ -110,6 +123,12 @@ class FollowStep:
         self.raw_command = VelocityCommand.zero()
         self.command = VelocityCommand.zero()
         self.set_params: list[tuple[float, str, Any]] = []
+        gimbal = config.gimbal
+        self.gimbal_history = GimbalAttitudeHistory()
+        self.gimbal_controller = GimbalController(gimbal) if gimbal.enabled else None
+        self.gimbal_watch = GimbalWatch(gimbal)
+        self.gimbal_command = GimbalCommand.zero()  # in force since the last tick
+        self.gimbal_yielded = False  # yielded in this engagement: not taken back
 
     def use_camera(self, camera: CameraModel) -> None:
         """Build the estimator for ``camera`` (before the first tick)."""
@@ -136,6 +155,7 @@ class FollowStep:
         self.speed_ratio.observe(tel, self.telemetry, self.command, flying_ours)
         self.controller.set_vehicle_speed_ratio(self.speed_ratio.ratio)
         self.telemetry = tel
+        self.gimbal_history.observe(tel)
         actions: list[act.Action] = list(sup.on_telemetry(tel, now_s))
         if tick.frame_t_capture_s is not None and tick.frame_t_capture_s > self.last_frame_s:
             self.last_frame_s = tick.frame_t_capture_s
@@ -145,16 +165,23 @@ class FollowStep:
         if update is not None:
             self.track = update
             actions += sup.on_track(update, now_s)
-            estimate = estimator.update(update, tick.frame_size_px, tel, update.t_capture_s)
+            mount = self._mount_at(update.t_capture_s)
+            estimate = estimator.update(
+                update, tick.frame_size_px, tel, update.t_capture_s, mount=mount
+            )
             actions += sup.on_estimate(estimate, now_s)
             if estimate is not None:
                 self.estimate = estimate
                 self.estimate_frame_s = update.t_capture_s
         actions += sup.tick(now_s)
+        if self.gimbal_controller is not None:
+            actions += self._gimbal_tick(now_s)
         self._apply(actions)
         search_pixel = None
         if tick.can_search:
-            search_pixel = lost_target_pixel(sup, estimator, now_s, tel, tick.frame_size_px)
+            search_pixel = lost_target_pixel(
+                sup, estimator, now_s, tel, tick.frame_size_px, self._mount_at(now_s)
+            )
             if search_pixel is not None:
                 sup.search_moved()
                 estimator.restart()
@@ -162,6 +189,7 @@ class FollowStep:
         raw = self.controller.step(self.estimate if fresh else None, tick.dt_s)
         command = sup.filter(raw, tel, now_s)
         self.raw_command, self.command = raw, command
+        gimbal_command = self._gimbal_step(fresh, tick.dt_s)
         return TickOutput(
             t_s=now_s,
             track=update,
@@ -173,7 +201,94 @@ class FollowStep:
             sending=self.sending and self.offboard_active,
             actions=tuple(actions),
             search_pixel=search_pixel,
+            gimbal_command=gimbal_command,
         )
+
+    def engage_blocker(self, now_s: float) -> str | None:
+        """Why engage would be refused now (the supervisor's reasons, then the gimbal's),
+        or None when it would be accepted."""
+        return self.supervisor.engage_blocker(now_s) or self.gimbal_blocker(now_s)
+
+    # -- the gimbal ------------------------------------------------------------------------
+
+    @property
+    def gimbal_pointing(self) -> bool:
+        """Whether the app holds the gimbal and points it."""
+        return self.gimbal_watch.pointing
+
+    def gimbal_blocker(self, now_s: float) -> str | None:
+        """Why the gimbal keeps the vehicle from engaging now (``gimbal.enabled`` only)."""
+        if self.gimbal_controller is None:
+            return None
+        return self.gimbal_watch.blocker(self.telemetry, now_s)
+
+    def _mount_at(self, t_s: float) -> CameraMount | None:
+        """The camera's mount at ``t_s`` as the gimbal's reports put it (None: the camera's
+        own, without ``gimbal.enabled`` or before the first report)."""
+        if self.gimbal_controller is None or self.estimator is None:
+            return None
+        attitude = self.gimbal_history.at(t_s)
+        if attitude is None:
+            return None
+        return gimbal_mount(self.estimator.camera.mount, attitude)
+
+    def _gimbal_tick(self, now_s: float) -> list[act.Action]:
+        """The gimbal's watch, then control taken or released as the state asks (before
+        the controller and the filter, so that a fault's hold zeroes this tick's command)."""
+        watch, sup = self.gimbal_watch, self.supervisor
+        actions: list[act.Action] = []
+        verdict = watch.judge(
+            self.telemetry, self.gimbal_history.latest, self.gimbal_command, now_s
+        )
+        if verdict is not None and verdict.kind == "yield":
+            self.gimbal_yielded = True
+            actions += self._release_gimbal(verdict.reason)
+            sup.note(now_s, verdict.reason)
+        elif verdict is not None:  # a fault: hold, as for a stalled camera
+            actions += sup.hold(now_s, verdict.reason).actions
+        return actions + self._gimbal_follow_state(now_s)
+
+    def _gimbal_follow_state(self, now_s: float) -> list[act.Action]:
+        """Point the gimbal on entering FOLLOWING or LOST, release it on leaving them."""
+        if self.gimbal_controller is None:
+            return []
+        engaged = self.state in _ENGAGED
+        if not engaged:
+            self.gimbal_yielded = False
+            if self.gimbal_watch.pointing:
+                return self._release_gimbal(f"not following ({self.state.value})")
+            return []
+        if self.gimbal_watch.pointing or self.gimbal_yielded:
+            return []
+        self.gimbal_watch.start(now_s, self.gimbal_history.latest)
+        self.gimbal_controller.reset()
+        self.gimbal_command = GimbalCommand.zero()
+        return [act.PointGimbal(self.state.value.lower())]
+
+    def _release_gimbal(self, reason: str) -> list[act.Action]:
+        """Stop pointing the gimbal and hand its control back (after a yield too: the
+        manager releases only a control the app still holds)."""
+        self.gimbal_watch.stop()
+        if self.gimbal_controller is not None:
+            self.gimbal_controller.reset()
+        self.gimbal_command = GimbalCommand.zero()
+        return [act.ReleaseGimbal(reason)]
+
+    def _gimbal_step(self, fresh: bool, dt_s: float) -> GimbalCommand | None:
+        """The gimbal's rates this tick while pointing it, else None."""
+        controller = self.gimbal_controller
+        if controller is None or not self.gimbal_watch.pointing:
+            return None
+        estimate = self.estimate if fresh and self.state == FollowState.FOLLOWING else None
+        command = controller.step(
+            estimate,
+            self.gimbal_history.latest,
+            self.telemetry.yaw_deg,
+            self.command.yaw_rate_deg_s,
+            dt_s,
+        )
+        self.gimbal_command = command
+        return command
 
     def estimate_is_fresh(self, now_s: float) -> bool:
         """Whether the newest estimate still steers at ``now_s``."""
@@ -199,13 +314,19 @@ class FollowStep:
     def action_failed(self, action: act.Action, t_s: float, detail: str) -> list[act.Action]:
         """The flight link could not carry ``action`` out: what the step does about it
         (a failed offboard start stops sending and holds); the actions that follow."""
+        if isinstance(action, act.PointGimbal):
+            self._release_gimbal("taking control failed")
+            self.gimbal_yielded = True  # not asked again in this engagement
+            follow_up = list(self.supervisor.hold(t_s, f"gimbal: {detail}").actions)
+            self._apply(follow_up)
+            return follow_up + self._gimbal_follow_state(t_s)
         if not isinstance(action, act.StartOffboard):
             return []
         self._stop_sending()
         self.offboard_active = False
         follow_up = list(self.supervisor.on_offboard_failed(t_s, detail))
         self._apply(follow_up)
-        return follow_up
+        return follow_up + self._gimbal_follow_state(t_s)
 
     def offboard_withdrawn(self) -> None:
         """Offboard came up after the supervisor had stopped (a takeover, a breach while
@@ -230,22 +351,26 @@ class FollowStep:
         if event.action == "cancel":
             decision = sup.cancel(t_s)
             self.estimate = None
-            return self._outcome(decision.accepted, decision.reason, decision.actions)
+            return self._outcome(t_s, decision.accepted, decision.reason, decision.actions)
         if event.action == "engage":
+            blocker = self.gimbal_blocker(t_s) if sup.state not in _ENGAGED else None
+            if blocker is not None:
+                return OperatorOutcome(False, blocker)
             decision = sup.engage(t_s)
-            return self._outcome(decision.accepted, decision.reason, decision.actions)
+            return self._outcome(t_s, decision.accepted, decision.reason, decision.actions)
         if event.action == "disengage":
             reason = event.fields.get("why")
             decision = sup.disengage(t_s, str(reason)) if reason else sup.disengage(t_s)
-            return self._outcome(decision.accepted, decision.reason, decision.actions)
+            return self._outcome(t_s, decision.accepted, decision.reason, decision.actions)
         if event.action == "hold":
             decision = sup.hold(t_s, str(event.fields.get("reason", "recorded hold")))
-            return self._outcome(decision.accepted, decision.reason, decision.actions)
+            return self._outcome(t_s, decision.accepted, decision.reason, decision.actions)
         if event.action == "watchdog_trip":
             self.sending = False
             self.offboard_active = False
             trip = list(sup.on_watchdog_trip(t_s))
             self.controller.reset()
+            trip += self._gimbal_follow_state(t_s)
             return OperatorOutcome(True, "watchdog trip", tuple(trip))
         if event.action == "set":
             params = dict(event.fields.get("params") or {})
@@ -256,8 +381,9 @@ class FollowStep:
         return OperatorOutcome(False, f"unknown operator action {event.action!r}")
 
     def _outcome(
-        self, accepted: bool, reason: str, actions: Iterable[act.Action]
+        self, t_s: float, accepted: bool, reason: str, actions: Iterable[act.Action]
     ) -> OperatorOutcome:
-        listed = tuple(actions)
+        listed = list(actions)
         self._apply(listed)
-        return OperatorOutcome(accepted, reason, listed)
+        listed += self._gimbal_follow_state(t_s)
+        return OperatorOutcome(accepted, reason, tuple(listed))

@@ -6,13 +6,14 @@ import csv
 import hashlib
 import io
 import json
+import math
 import os
 from pathlib import Path
 from typing import IO, Any
 
 import yaml
 
-from follow.core.types import FlightMode, Frame, Telemetry, VelocityCommand
+from follow.core.types import FlightMode, Frame, GimbalCommand, Telemetry, VelocityCommand
 from follow.recording import mavlink_messages as mm
 from follow.recording.config import RecorderConfig, VideoFormat
 from follow.recording.items import ItemKind, RecordItem
@@ -29,6 +30,7 @@ FLIGHT_TLOG = "flight.tlog"
 CONFIG_YAML = "config.yaml"
 WEIGHTS_JSON = "weights.json"
 VIDEO_DIR = "video"
+_GIMBAL_DEVICE_COMPONENT_ID = 154  # MAV_COMP_ID_GIMBAL: the gimbal's attitude comes from it
 FRAME_INDEX_COLUMNS = (
     "frame_index",
     "t_capture_s",
@@ -88,6 +90,7 @@ class FlightFolder:
         self._extra_bytes = 0
         self._last_heartbeat_s: float | None = None
         self._last_mode: tuple[FlightMode, bool] | None = None
+        self._last_gimbal_s = 0.0  # the newest gimbal report written
 
     def open(self) -> None:
         """Create the folder's files."""
@@ -168,6 +171,13 @@ class FlightFolder:
             self._last_heartbeat_s, self._last_mode = item.t_s, mode_key
         self._tlog.write(mm.attitude(telemetry, boot_ms), t_unix, **src)
         self._tlog.write(mm.local_position_ned(telemetry, boot_ms), t_unix, **src)
+        if telemetry.t_gimbal_s > self._last_gimbal_s and math.isfinite(telemetry.gimbal_pitch_deg):
+            self._last_gimbal_s = telemetry.t_gimbal_s  # each gimbal report once
+            gimbal_boot_ms = self._boot_ms(telemetry.t_gimbal_s)
+            self._tlog.write(
+                mm.gimbal_device_attitude_status(telemetry, gimbal_boot_ms), t_unix,
+                system_id=cfg.vehicle_system_id, component_id=_GIMBAL_DEVICE_COMPONENT_ID,
+            )  # fmt: skip
         if lat_deg is None and cfg.origin_lat_deg is not None and cfg.origin_lon_deg is not None:
             lat_deg, lon_deg = mm.offset_to_lat_lon(
                 cfg.origin_lat_deg, cfg.origin_lon_deg, telemetry.north_m, telemetry.east_m
@@ -181,11 +191,16 @@ class FlightFolder:
     def _write_setpoint(self, item: RecordItem) -> None:
         assert self._tlog is not None
         command = item.payload
-        assert isinstance(command, VelocityCommand)
         cfg = self.config
-        msg = mm.velocity_setpoint(
-            command, self._boot_ms(item.t_s), cfg.vehicle_system_id, cfg.vehicle_component_id
-        )
+        if isinstance(command, GimbalCommand):
+            msg: Any = mm.gimbal_manager_set_pitchyaw(
+                command, cfg.vehicle_system_id, cfg.vehicle_component_id
+            )
+        else:
+            assert isinstance(command, VelocityCommand)
+            msg = mm.velocity_setpoint(
+                command, self._boot_ms(item.t_s), cfg.vehicle_system_id, cfg.vehicle_component_id
+            )
         self._tlog.write(
             msg, self._unix(item.t_s),
             system_id=cfg.companion_system_id, component_id=cfg.companion_component_id,

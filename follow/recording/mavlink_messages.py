@@ -1,5 +1,5 @@
-"""Build the MAVLink messages a recording stores: telemetry as the vehicle sent it, and
-our setpoints as the autopilot received them.
+"""Build the MAVLink messages a recording stores: telemetry as the vehicle sent it (and its
+gimbal's attitude), and our setpoints (and gimbal rates) as the autopilot received them.
 
 Modes are encoded the PX4 way (``custom_mode`` main/sub mode in bits 16-23 and 24-31),
 so pymavlink's ``mode_string_v10`` and ground stations name them.
@@ -11,11 +11,13 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as _M
 
-from follow.core.types import FlightMode, Telemetry, VelocityCommand
+from follow.core.types import FlightMode, GimbalCommand, Telemetry, VelocityCommand
 
 __all__ = [
     "BODY_VELOCITY_YAW_RATE_MASK",
     "attitude",
+    "gimbal_device_attitude_status",
+    "gimbal_manager_set_pitchyaw",
     "global_position_int",
     "heartbeat",
     "local_position_ned",
@@ -134,4 +136,39 @@ def velocity_setpoint(
         BODY_VELOCITY_YAW_RATE_MASK, 0.0, 0.0, 0.0,
         command.forward_m_s, command.right_m_s, command.down_m_s,
         0.0, 0.0, 0.0, 0.0, math.radians(command.yaw_rate_deg_s),
+    )  # fmt: skip
+
+
+def _pitch_yaw_quaternion(pitch_rad: float, yaw_rad: float) -> list[float]:
+    """The rotation yaw, then pitch (no roll) as a quaternion [w, x, y, z]."""
+    cp, sp = math.cos(pitch_rad / 2.0), math.sin(pitch_rad / 2.0)
+    cy, sy = math.cos(yaw_rad / 2.0), math.sin(yaw_rad / 2.0)
+    return [cp * cy, -sp * sy, sp * cy, cp * sy]
+
+
+def gimbal_device_attitude_status(
+    t: Telemetry, time_boot_ms: int
+) -> _M.MAVLink_gimbal_device_attitude_status_message:
+    """GIMBAL_DEVICE_ATTITUDE_STATUS: pitch from the horizon, yaw from the heading."""
+    q = _pitch_yaw_quaternion(math.radians(t.gimbal_pitch_deg), math.radians(t.gimbal_yaw_deg))
+    flags = (
+        _M.GIMBAL_DEVICE_FLAGS_ROLL_LOCK
+        | _M.GIMBAL_DEVICE_FLAGS_PITCH_LOCK
+        | _M.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME
+    )
+    nan = math.nan
+    return _M.MAVLink_gimbal_device_attitude_status_message(
+        0, 0, time_boot_ms, flags, q, nan, nan, nan, 0, nan, nan, 0
+    )
+
+
+def gimbal_manager_set_pitchyaw(
+    command: GimbalCommand, target_system: int, target_component: int
+) -> _M.MAVLink_gimbal_manager_set_pitchyaw_message:
+    """GIMBAL_MANAGER_SET_PITCHYAW with rates only (rad/s; angles NaN), yaw following
+    the vehicle: the gimbal rates the app sent."""
+    return _M.MAVLink_gimbal_manager_set_pitchyaw_message(
+        target_system, target_component, _M.GIMBAL_MANAGER_FLAGS_YAW_IN_VEHICLE_FRAME, 0,
+        math.nan, math.nan, math.radians(command.pitch_rate_deg_s),
+        math.radians(command.yaw_rate_deg_s),
     )  # fmt: skip

@@ -24,7 +24,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from follow.core.types import FollowState, Frame, Telemetry, VelocityCommand
+from follow.core.types import FollowState, Frame, GimbalCommand, Telemetry, VelocityCommand
 from follow.recording.config import RecorderConfig
 from follow.recording.folder import FlightFolder
 from follow.recording.items import ItemKind, RecordingSink, RecordItem
@@ -190,8 +190,11 @@ class Recorder:
         payload = (telemetry, lat_deg, lon_deg, alt_msl_m)
         return self._put(RecordItem(ItemKind.TELEMETRY, self._now(t_s), payload))
 
-    def record_setpoint(self, command: VelocityCommand, t_s: float | None = None) -> bool:
-        """Queue a sent setpoint for ``flight.tlog`` (SET_POSITION_TARGET_LOCAL_NED)."""
+    def record_setpoint(
+        self, command: VelocityCommand | GimbalCommand, t_s: float | None = None
+    ) -> bool:
+        """Queue a sent setpoint for ``flight.tlog``: a vehicle's velocity
+        (SET_POSITION_TARGET_LOCAL_NED) or the gimbal's rates (GIMBAL_MANAGER_SET_PITCHYAW)."""
         return self._put(RecordItem(ItemKind.SETPOINT, self._now(t_s), command))
 
     def record_event(self, kind: str, t_s: float | None = None, **fields: Any) -> bool:

@@ -9,7 +9,7 @@ from typing import Any
 from follow.core.types import VelocityCommand
 from follow.replay.rows import ReplayRow
 
-__all__ = ["AXES", "command_diff", "state_diff", "transitions"]
+__all__ = ["AXES", "command_diff", "gimbal_command_diff", "state_diff", "transitions"]
 
 AXES = ("forward_m_s", "right_m_s", "down_m_s", "yaw_rate_deg_s")
 _LISTED = 50  # ticks listed by time in the summary (all are counted)
@@ -42,6 +42,31 @@ def command_diff(rows: Sequence[ReplayRow], which: str) -> dict[str, Any]:
             "rms": rms,
             "max_abs": max((abs(d) for d in deltas), default=None),
         }
+    return out
+
+
+def gimbal_command_diff(rows: Sequence[ReplayRow]) -> dict[str, Any]:
+    """The gimbal's rates replayed against recorded: ticks where one pointed the gimbal
+    and the other did not, and the largest absolute difference per axis (deg/s) where
+    both did."""
+    compared = [r for r in rows if r.recorded is not None]
+    both = [
+        (r.replayed.gimbal_command, r.recorded.gimbal_command)
+        for r in compared
+        if r.recorded is not None
+        and r.replayed.gimbal_command is not None
+        and r.recorded.gimbal_command is not None
+    ]
+    either = sum(
+        1
+        for r in compared
+        if r.recorded is not None
+        and (r.replayed.gimbal_command is None) != (r.recorded.gimbal_command is None)
+    )
+    out: dict[str, Any] = {"ticks_pointed": len(both), "pointed_differs_ticks": either}
+    for axis in ("pitch_rate_deg_s", "yaw_rate_deg_s"):
+        deltas = [abs(getattr(a, axis) - getattr(b, axis)) for a, b in both]
+        out[axis] = {"max_abs": max(deltas, default=None)}
     return out
 
 

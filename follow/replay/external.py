@@ -152,7 +152,7 @@ def replay_external(
             if out.search_pixel is not None:
                 recentre(tracker, out.search_pixel)
             if step.state == FollowState.TRACKING:
-                blocker = step.supervisor.engage_blocker(t_s)
+                blocker = step.engage_blocker(t_s)
                 if blocker is None:
                     step.operate(OperatorEvent(t_s, "engage"))
                 else:

@@ -18,7 +18,7 @@ from follow.core.types import TrackUpdate
 from follow.pipeline.operator import OperatorEvent, recorded_events
 from follow.pipeline.step import FollowStep, TickInput
 from follow.recording import Recording, read_recording
-from follow.replay.compare import command_diff, state_diff, transitions
+from follow.replay.compare import command_diff, gimbal_command_diff, state_diff, transitions
 from follow.replay.frames import AnnotatedOutput, FrameCursor
 from follow.replay.operator import OperatorTimeline
 from follow.replay.plots import write_flight_plots
@@ -27,6 +27,7 @@ from follow.replay.records import (
     RecordError,
     command_from,
     estimate_from,
+    gimbal_command_from,
     state_from,
     telemetry_from,
     track_from,
@@ -80,6 +81,7 @@ def _parse_tick(line: dict[str, Any]) -> _Tick:
             sending=bool(line.get("sending", False)),
             score=track.score if track is not None else None,
             estimate=estimate_from(line.get("estimate")),
+            gimbal_command=gimbal_command_from(line.get("gimbal_command")),
         ),
     )
 
@@ -277,9 +279,14 @@ def replay_recording(
         "command_diff": command_diff(rows, "command"),
         "safe_command_diff": command_diff(rows, "safe_command"),
         "state_diff": state_diff(rows),
+        "gimbal_command_diff": gimbal_command_diff(rows),
         "differs_from_recording": any(
             r.recorded is not None
-            and (r.recorded.safe_command != r.replayed.safe_command or r.state_differs)
+            and (
+                r.recorded.safe_command != r.replayed.safe_command
+                or r.state_differs
+                or r.recorded.gimbal_command != r.replayed.gimbal_command
+            )
             for r in rows
         ),
         "states_replayed": transitions(rows, recorded=False),

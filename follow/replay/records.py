@@ -15,6 +15,7 @@ from typing import Any, TypeVar
 from follow.core.types import (
     FlightMode,
     FollowState,
+    GimbalCommand,
     TargetEstimate,
     Telemetry,
     TrackUpdate,
@@ -26,6 +27,7 @@ __all__ = [
     "command_from",
     "command_to_dict",
     "estimate_from",
+    "gimbal_command_from",
     "state_from",
     "telemetry_from",
     "track_from",
@@ -94,6 +96,13 @@ def command_from(data: Mapping[str, Any] | None) -> VelocityCommand:
     if data is None:
         return VelocityCommand.zero()
     return _build(VelocityCommand, data)
+
+
+def gimbal_command_from(data: Mapping[str, Any] | None) -> GimbalCommand | None:
+    """A ``GimbalCommand`` from its recorded dict (None: the gimbal was not pointed)."""
+    if data is None:
+        return None
+    return _build(GimbalCommand, data, required=("pitch_rate_deg_s", "yaw_rate_deg_s"))
 
 
 def command_to_dict(command: VelocityCommand) -> dict[str, float]:

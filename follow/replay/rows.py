@@ -7,7 +7,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from follow.core.types import FollowState, TargetEstimate, Telemetry, VelocityCommand
+from follow.core.types import (
+    FollowState,
+    GimbalCommand,
+    TargetEstimate,
+    Telemetry,
+    VelocityCommand,
+)
 from follow.pipeline.step import TickOutput
 from follow.recording.jsonable import to_jsonable
 from follow.replay.records import command_to_dict
@@ -25,6 +31,7 @@ class RecordedTick:
     sending: bool
     score: float | None
     estimate: TargetEstimate | None
+    gimbal_command: GimbalCommand | None = None  # None: not pointed (or not recorded)
 
 
 @dataclass(frozen=True)
@@ -75,6 +82,7 @@ class ReplayRow:
                 "range_m": est.range_m if est else None,
                 "bearing_body_deg": est.bearing_body_deg if est else None,
                 "actions": list(out.action_names),
+                "gimbal_command": out.gimbal_command,
             },
             "recorded": None,
         }
@@ -86,6 +94,7 @@ class ReplayRow:
                 "state": rec.state.value,
                 "sending": rec.sending,
                 "score": rec.score,
+                "gimbal_command": rec.gimbal_command,
             }
             line["state_differs"] = self.state_differs
         jsonable: dict[str, Any] = to_jsonable(line)

@@ -15,6 +15,8 @@ __all__ = [
     "Decision",
     "Hold",
     "Land",
+    "PointGimbal",
+    "ReleaseGimbal",
     "ReturnToLaunch",
     "SendZero",
     "StartOffboard",
@@ -73,7 +75,24 @@ class ReturnToLaunch:
     reason: str
 
 
-Action = SendZero | StartOffboard | StopOffboard | StopSetpoints | Hold | Land | ReturnToLaunch
+@dataclass(frozen=True)
+class PointGimbal:
+    """Take control of the gimbal (Gimbal Protocol v2, primary) to point it."""
+
+    reason: str
+
+
+@dataclass(frozen=True)
+class ReleaseGimbal:
+    """Send the gimbal zero rates and release control of it."""
+
+    reason: str
+
+
+Action = (
+    SendZero | StartOffboard | StopOffboard | StopSetpoints | Hold | Land | ReturnToLaunch
+    | PointGimbal | ReleaseGimbal
+)  # fmt: skip
 
 
 @dataclass(frozen=True)

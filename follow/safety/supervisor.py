@@ -188,6 +188,11 @@ class SafetySupervisor:
             "commanding": self._offboard_active,
         }
 
+    def note(self, now_s: float, reason: str) -> None:
+        """Record ``reason`` in the transition log without a change of state (an event
+        the operator should see, such as the gimbal yielded to another controller)."""
+        self._record(now_s, reason)
+
     # -- operator commands --------------------------------------------------------------
 
     def select(self, now_s: float) -> Decision:

@@ -2,7 +2,8 @@
 
 A thread renders at the scenario's fps (or ``config.fps``) from whatever pose the
 ``pose_provider`` returns: the latest telemetry pose and the scenario time to render
-at, or None while there is none (then nothing is rendered and the source stalls).
+at (and, with a gimbal, the camera mount its reported attitude gives), or None while
+there is none (then nothing is rendered and the source stalls).
 Because the pose comes from telemetry, the same source works with the in-process sim
 vehicle and with a real SITL. The ground truth of each rendered frame is kept for the
 oracle tracker and for evaluation (``truth_for(index)``, ``latest_with_truth()``).
@@ -21,7 +22,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from follow.config import SimSourceConfig
-from follow.core.geometry import Pose
+from follow.core.geometry import CameraMount, Pose
 from follow.core.types import Frame, Telemetry
 from follow.sources.base import ThreadedSlotSource
 
@@ -38,8 +39,9 @@ CAMERA_FAULTS = ("stall", "blank", "corrupt")
 
 _log = logging.getLogger(__name__)
 
-PoseProvider = Callable[[], "tuple[Pose, float] | None"]
-"""Returns the camera vehicle's pose and the scenario time to render at, or None."""
+PoseProvider = Callable[[], "tuple[Pose, float] | tuple[Pose, float, CameraMount | None] | None"]
+"""Returns the camera vehicle's pose and the scenario time to render at (and optionally
+the camera's mount now: a gimbal's attitude), or None."""
 
 _TRUTH_HISTORY = 256
 
@@ -48,7 +50,8 @@ class Renderer(Protocol):
     """What ``sim.camera.SimCamera`` offers: ``render(pose, t_s)`` with ``image_bgr``, ``truth``."""
 
     def render(self, pose: Pose, t_s: float) -> Any:
-        """Render the scene seen from ``pose`` at scenario time ``t_s``."""
+        """Render the scene seen from ``pose`` at scenario time ``t_s`` (a renderer that
+        takes a gimbal's mount also accepts ``mount=``)."""
         ...
 
 
@@ -160,11 +163,14 @@ class SimCameraSource(ThreadedSlotSource):
             else:  # behind (slow render or loaded machine): skip ahead, never burst
                 next_due = time.monotonic()
 
-    def _render(self, pose: Pose, t_s: float) -> None:
+    def _render(self, pose: Pose, t_s: float, mount: CameraMount | None = None) -> None:
         assert self._renderer is not None
         t0 = time.monotonic()
         try:
-            rendered = self._renderer.render(pose, t_s)
+            if mount is None:
+                rendered = self._renderer.render(pose, t_s)
+            else:
+                rendered = self._renderer.render(pose, t_s, mount=mount)  # type: ignore[call-arg]
         except Exception:  # a bad pose must not kill the camera; counted and logged
             self.render_errors += 1
             _log.exception("sim camera render failed at t=%.3f", t_s)

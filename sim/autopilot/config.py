@@ -7,6 +7,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
+from sim.autopilot.gimbal import GimbalConfig
+
 __all__ = [
     "ARDUCOPTER_STREAM_RATES_HZ",
     "DEFAULT_STREAM_RATES_HZ",
@@ -66,6 +68,8 @@ class AutopilotConfig:
     time faster (>1) or slower than the wall clock; stream rates stay in wall time.
     ``autopilot`` picks the personality: ``px4`` or ``ardupilot`` (ArduCopter), which
     has its own modes, parameters and default stream rates (``sim.autopilot.ardupilot``).
+    ``gimbal`` adds a stabilised camera gimbal with the autopilot as its gimbal manager
+    (``sim.autopilot.gimbal``; off by default).
     """
 
     autopilot: str = "px4"
@@ -84,6 +88,7 @@ class AutopilotConfig:
     battery_cells: int = 4
     hover_current_a: float = 15.0
     stream_rates_hz: Mapping[str, float] = field(default_factory=dict)  # overrides
+    gimbal: GimbalConfig = field(default_factory=GimbalConfig)
 
     def __post_init__(self) -> None:
         if self.autopilot not in AUTOPILOTS:

@@ -1,4 +1,8 @@
-"""What the sim autopilot does with each MAVLink message it receives."""
+"""What the sim autopilot does with each MAVLink message it receives.
+
+With a gimbal, the autopilot is its gimbal manager (MAVLink Gimbal Protocol v2) and the
+gimbal device answers as its own component (154): see ``sim.autopilot.gimbal``.
+"""
 
 from __future__ import annotations
 
@@ -11,9 +15,16 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from sim.autopilot.ardupilot import DATA_STREAM_GROUPS, ArduCopterCommander, CopterMode
 from sim.autopilot.commander import MavResult, OffboardSetpoint
+from sim.autopilot.gimbal import pitch_yaw_from_quaternion
 from sim.autopilot.modes import Px4Mode
 from sim.autopilot.params import ParamError
-from sim.autopilot.telemetry import MESSAGE_IDS, autopilot_version
+from sim.autopilot.telemetry import (
+    GIMBAL_DEVICE_COMPID,
+    GIMBAL_DEVICE_ID,
+    GIMBAL_MESSAGE_IDS,
+    MESSAGE_IDS,
+    autopilot_version,
+)
 from sim.autopilot.telemetry import build_message as build_stream_message
 
 if TYPE_CHECKING:
@@ -21,6 +32,7 @@ if TYPE_CHECKING:
 
     from sim.autopilot.commander import Commander
     from sim.autopilot.config import AutopilotConfig
+    from sim.autopilot.gimbal import Gimbal, GimbalControl
     from sim.autopilot.link import MavlinkUdpLink
     from sim.autopilot.params import ParamStore
     from sim.autopilot.scheduler import PeriodicScheduler
@@ -36,8 +48,14 @@ class HandledVehicle(Protocol):
     scheduler: PeriodicScheduler
     lock: threading.RLock
     uid: int
+    gimbal: Gimbal | None
+    gimbal_control: GimbalControl
 
     def snapshot(self) -> Snapshot: ...
+
+    def gimbal_device_message(self, message: Any, link_name: str) -> Any: ...
+
+    def gimbal_failed(self) -> bool: ...
 
     def record_command(
         self, link: str, source_system: int, command: int, params: Any, result: int
@@ -60,6 +78,16 @@ _IGNORE_POSITION = 0b111
 _IGNORE_VELOCITY = 0b111 << 3
 _IGNORE_YAW = 1 << 10
 _IGNORE_YAW_RATE = 1 << 11
+_GIMBAL_COMMANDS = frozenset(
+    {mavlink.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE}
+)
+_GIMBAL_MANAGER_MESSAGES = frozenset(
+    {
+        GIMBAL_MESSAGE_IDS["GIMBAL_MANAGER_INFORMATION"],
+        GIMBAL_MESSAGE_IDS["GIMBAL_MANAGER_STATUS"],
+    }
+)
+_GIMBAL_NAME_BY_ID = {msg_id: name for name, msg_id in GIMBAL_MESSAGE_IDS.items()}
 
 
 def _for_us(msg: Any) -> bool:
@@ -67,6 +95,38 @@ def _for_us(msg: Any) -> bool:
         0,
         1,
     )
+
+
+def _for_gimbal_device(msg: Any) -> bool:
+    return getattr(msg, "target_system", 0) in (0, 1) and (
+        getattr(msg, "target_component", 0) == GIMBAL_DEVICE_COMPID
+    )
+
+
+def _for_our_gimbal(device_id: float) -> bool:
+    """A gimbal manager command's device id names ours (0 or NaN: all gimbals)."""
+    return not math.isfinite(device_id) or int(device_id) in (0, GIMBAL_DEVICE_ID)
+
+
+def _set(value: float) -> float | None:
+    """A gimbal setpoint value, None where NaN means "not set"."""
+    return None if math.isnan(value) else float(value)
+
+
+def _radians(value_deg: float) -> float | None:
+    return None if math.isnan(value_deg) else math.radians(value_deg)
+
+
+def _yaw_lock(flags: int) -> bool:
+    """Whether GIMBAL_MANAGER_FLAGS put yaw in the earth frame (lock) or the vehicle's.
+
+    The frame flags decide; without them (older senders) YAW_LOCK does.
+    """
+    if flags & mavlink.GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME:
+        return True
+    if flags & mavlink.GIMBAL_MANAGER_FLAGS_YAW_IN_VEHICLE_FRAME:
+        return False
+    return bool(flags & mavlink.GIMBAL_MANAGER_FLAGS_YAW_LOCK)
 
 
 def _param_name(raw: Any) -> str:
@@ -82,6 +142,7 @@ class MessageHandler:
         self._vehicle = vehicle
         self._ardupilot = vehicle.config.autopilot == "ardupilot"
         self.ignored_setpoints = 0
+        self.ignored_gimbal_setpoints = 0  # from a sender not in primary control
 
     def handle(self, msg: Any, link: MavlinkUdpLink) -> None:
         """Handle one message received on ``link`` (answers go back on the same link)."""
@@ -98,6 +159,8 @@ class MessageHandler:
             self._param_set(msg, link)
         elif kind == "REQUEST_DATA_STREAM" and self._ardupilot:
             self._data_stream(msg)
+        elif kind in ("GIMBAL_MANAGER_SET_ATTITUDE", "GIMBAL_MANAGER_SET_PITCHYAW"):
+            self._gimbal_setpoint(msg)
         elif kind == "PING":
             if msg.target_system == 0:
                 link.send(
@@ -157,6 +220,10 @@ class MessageHandler:
     # -- commands -------------------------------------------------------------------------
 
     def _command(self, msg: Any, link: MavlinkUdpLink) -> None:
+        v = self._vehicle
+        if v.gimbal is not None and _for_gimbal_device(msg):
+            self._gimbal_device_command(msg, link)
+            return
         if not _for_us(msg):
             return
         if msg.get_type() == "COMMAND_INT":
@@ -172,20 +239,23 @@ class MessageHandler:
                 msg.param7,
             ]
         command = int(msg.command)
+        sender = (msg.get_srcSystem(), msg.get_srcComponent())
+        control_before = v.gimbal_control
         try:
-            result, follow_up = self._run_command(command, p)
+            if v.gimbal is not None and command in _GIMBAL_COMMANDS:
+                result, follow_up = self._gimbal_command(command, p, sender)
+            else:
+                result, follow_up = self._run_command(command, p)
         except (ValueError, OverflowError) as exc:
             _LOG.warning("command %d with bad parameters %s: %s", command, p, exc)
             result, follow_up = MavResult.DENIED, None
         _LOG.debug("%s command %d %s -> %s", link.name, command, p, result.name)
-        self._vehicle.record_command(link.name, msg.get_srcSystem(), command, p, int(result))
-        link.send(
-            mavlink.MAVLink_command_ack_message(
-                command, int(result), 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
-            )
-        )
+        v.record_command(link.name, sender[0], command, p, int(result))
+        link.send(mavlink.MAVLink_command_ack_message(command, int(result), 0, 0, *sender))
         if follow_up is not None:
             link.send(follow_up)
+        if v.gimbal_control != control_before:  # a change of control is told at once
+            v.scheduler.run_now("GIMBAL_MANAGER_STATUS")
 
     def _run_command(self, command: int, p: list[float]) -> tuple[MavResult, Any]:
         if self._ardupilot:
@@ -300,6 +370,10 @@ class MessageHandler:
         v = self._vehicle
         if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             return MavResult.ACCEPTED, autopilot_version(v.uid, v.config.autopilot)
+        if v.gimbal is not None and msg_id in _GIMBAL_MANAGER_MESSAGES:
+            return MavResult.ACCEPTED, build_stream_message(
+                _GIMBAL_NAME_BY_ID[msg_id], v.snapshot()
+            )
         name = _STREAM_BY_ID.get(msg_id)
         if name is None:
             return MavResult.UNSUPPORTED, None
@@ -307,6 +381,77 @@ class MessageHandler:
         if message is None:
             return MavResult.TEMPORARILY_REJECTED, None
         return MavResult.ACCEPTED, message
+
+    # -- gimbal manager and device ---------------------------------------------------------
+
+    def _gimbal_command(
+        self, command: int, p: list[float], sender: tuple[int, int]
+    ) -> tuple[MavResult, Any]:
+        """DO_GIMBAL_MANAGER_CONFIGURE (anyone may) or _PITCHYAW (the primary controller)."""
+        v = self._vehicle
+        assert v.gimbal is not None
+        if not _for_our_gimbal(p[6]):
+            return MavResult.DENIED, None
+        if command == mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE:
+            with v.lock:
+                v.gimbal_control = v.gimbal_control.configured(sender, (p[0], p[1]), (p[2], p[3]))
+            return MavResult.ACCEPTED, None
+        # MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW: degrees and deg/s, NaN unset; param 5 flags.
+        flags = int(p[4]) if math.isfinite(p[4]) else 0
+        with v.lock:
+            if not v.gimbal_control.is_primary(*sender):
+                return MavResult.DENIED, None
+            v.gimbal.command(
+                pitch_rad=_radians(p[0]),
+                yaw_rad=_radians(p[1]),
+                pitch_rate_rad_s=_radians(p[2]),
+                yaw_rate_rad_s=_radians(p[3]),
+                yaw_lock=_yaw_lock(flags),
+            )
+        return MavResult.ACCEPTED, None
+
+    def _gimbal_setpoint(self, msg: Any) -> None:
+        """GIMBAL_MANAGER_SET_ATTITUDE or _SET_PITCHYAW: acted on from the primary
+        controller only, others ignored (as the protocol asks of a manager)."""
+        v = self._vehicle
+        if v.gimbal is None or not _for_us(msg) or not _for_our_gimbal(msg.gimbal_device_id):
+            return
+        if msg.get_type() == "GIMBAL_MANAGER_SET_PITCHYAW":
+            pitch, yaw = _set(msg.pitch), _set(msg.yaw)
+            pitch_rate, yaw_rate = _set(msg.pitch_rate), _set(msg.yaw_rate)
+        else:  # a quaternion (NaN: none) and angular velocities (y: pitch, z: yaw)
+            q = tuple(float(c) for c in msg.q)
+            pitch = yaw = None
+            if all(math.isfinite(c) for c in q) and any(q):
+                pitch, yaw = pitch_yaw_from_quaternion((q[0], q[1], q[2], q[3]))
+            pitch_rate, yaw_rate = _set(msg.angular_velocity_y), _set(msg.angular_velocity_z)
+        with v.lock:
+            if not v.gimbal_control.is_primary(msg.get_srcSystem(), msg.get_srcComponent()):
+                self.ignored_gimbal_setpoints += 1
+                return
+            v.gimbal.command(pitch, yaw, pitch_rate, yaw_rate, yaw_lock=_yaw_lock(int(msg.flags)))
+
+    def _gimbal_device_command(self, msg: Any, link: MavlinkUdpLink) -> None:
+        """A command to the gimbal device itself, answered by the device (component 154):
+        REQUEST_MESSAGE for GIMBAL_DEVICE_INFORMATION or _ATTITUDE_STATUS, others are
+        UNSUPPORTED; a failed device answers nothing. Not in the autopilot's command log."""
+        v = self._vehicle
+        if v.gimbal_failed():
+            return
+        command = int(msg.command)
+        result, follow_up = MavResult.UNSUPPORTED, None
+        requested = int(msg.param1) if math.isfinite(msg.param1) else -1
+        if command == mavlink.MAV_CMD_REQUEST_MESSAGE and requested in (
+            GIMBAL_MESSAGE_IDS["GIMBAL_DEVICE_INFORMATION"],
+            GIMBAL_MESSAGE_IDS["GIMBAL_DEVICE_ATTITUDE_STATUS"],
+        ):
+            follow_up = build_stream_message(_GIMBAL_NAME_BY_ID[requested], v.snapshot())
+            result = MavResult.ACCEPTED
+        sender = (msg.get_srcSystem(), msg.get_srcComponent())
+        ack = mavlink.MAVLink_command_ack_message(command, int(result), 0, 0, *sender)
+        link.send(v.gimbal_device_message(ack, link.name))
+        if follow_up is not None:
+            link.send(v.gimbal_device_message(follow_up, link.name))
 
     # -- parameters -----------------------------------------------------------------------
 

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 __all__ = [
     "DEFAULT_PARAMS",
+    "GIMBAL_PARAMS",
     "MAV_PARAM_TYPE_INT32",
     "MAV_PARAM_TYPE_REAL32",
     "ParamError",
@@ -74,6 +75,11 @@ DEFAULT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("SIM_BAT_MIN_PCT", 0.0),
     ParamSpec("SYS_AUTOSTART", 10040, is_int=True),
 )
+
+# The sim's own, served only by a vehicle with a gimbal (either personality):
+# SIM_GIMBAL_FAIL = 1 fails the gimbal device: it stops moving and stops sending
+# GIMBAL_DEVICE_ATTITUDE_STATUS (and answers nothing), for fault tests.
+GIMBAL_PARAMS: tuple[ParamSpec, ...] = (ParamSpec("SIM_GIMBAL_FAIL", 0, is_int=True),)
 
 
 def encode_param_value(value: float, is_int: bool) -> float:

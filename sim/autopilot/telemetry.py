@@ -10,13 +10,25 @@ from pymavlink.dialects.v20 import ardupilotmega as apm
 from pymavlink.dialects.v20 import common as mavlink
 
 from sim.autopilot.battery import BatteryState
+from sim.autopilot.gimbal import (
+    GimbalAttitude,
+    GimbalConfig,
+    GimbalControl,
+    quaternion_from_pitch_yaw,
+)
 from sim.autopilot.modes import LandedState, base_mode
 from sim.dynamics import MulticopterState
 
 __all__ = [
     "AUTOPILOT_CAPABILITIES",
     "FLIGHT_SW_VERSION",
+    "GIMBAL_DEVICE_COMPID",
+    "GIMBAL_DEVICE_ID",
+    "GIMBAL_DEVICE_STREAMS",
+    "GIMBAL_MESSAGE_IDS",
     "MESSAGE_IDS",
+    "ComponentMessage",
+    "GimbalSnapshot",
     "Snapshot",
     "build_message",
     "ned_to_global",
@@ -63,12 +75,66 @@ ARDUPILOT_CAPABILITIES = (
     | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
     | mavlink.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
 )
+# The gimbal device is its own MAVLink component (MAV_COMP_ID_GIMBAL) of system 1; the
+# manager (the autopilot, component 1) names it by that component id.
+GIMBAL_DEVICE_COMPID = mavlink.MAV_COMP_ID_GIMBAL
+GIMBAL_DEVICE_ID = GIMBAL_DEVICE_COMPID
+GIMBAL_MESSAGE_IDS: dict[str, int] = {
+    "GIMBAL_MANAGER_INFORMATION": mavlink.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION,
+    "GIMBAL_MANAGER_STATUS": mavlink.MAVLINK_MSG_ID_GIMBAL_MANAGER_STATUS,
+    "GIMBAL_DEVICE_INFORMATION": mavlink.MAVLINK_MSG_ID_GIMBAL_DEVICE_INFORMATION,
+    "GIMBAL_DEVICE_ATTITUDE_STATUS": mavlink.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS,
+}
+# What the device component (not the autopilot) sends.
+GIMBAL_DEVICE_STREAMS = frozenset(
+    {"GIMBAL_DEVICE_HEARTBEAT", "GIMBAL_DEVICE_INFORMATION", "GIMBAL_DEVICE_ATTITUDE_STATUS"}
+)
+# Pitch held to the horizon, yaw following the vehicle or locked to North; no roll axis.
+GIMBAL_CAPABILITIES = (
+    mavlink.GIMBAL_MANAGER_CAP_FLAGS_HAS_PITCH_AXIS
+    | mavlink.GIMBAL_MANAGER_CAP_FLAGS_HAS_PITCH_LOCK
+    | mavlink.GIMBAL_MANAGER_CAP_FLAGS_HAS_YAW_AXIS
+    | mavlink.GIMBAL_MANAGER_CAP_FLAGS_HAS_YAW_FOLLOW
+    | mavlink.GIMBAL_MANAGER_CAP_FLAGS_HAS_YAW_LOCK
+    | mavlink.GIMBAL_MANAGER_CAP_FLAGS_SUPPORTS_YAW_IN_EARTH_FRAME
+)
+_AT_LIMIT_RAD = math.radians(0.1)
 # EKF_STATUS_REPORT flags of a healthy EKF with GPS: attitude, velocities, relative and
 # absolute horizontal position, vertical position, predicted positions.
 EKF_HEALTHY_FLAGS = 1 | 2 | 4 | 8 | 16 | 32 | 256 | 512
 EKF_ATTITUDE_ONLY = 1 | 1024  # ... and UNINITIALIZED: no position yet
 # AUTO, GUIDED, LOITER, RTL, POSHOLD, BRAKE, SMART_RTL: the position controller flies them.
 _GUIDED_FLAG_MODES = frozenset({3, 4, 5, 6, 16, 17, 21})
+
+
+@dataclass(frozen=True)
+class GimbalSnapshot:
+    """The gimbal and its manager as their messages report them."""
+
+    config: GimbalConfig
+    attitude: GimbalAttitude
+    control: GimbalControl
+    failed: bool  # SIM_GIMBAL_FAIL: the device is silent
+
+
+class ComponentMessage:
+    """A message sent as another component of the vehicle's system (the gimbal device).
+
+    ``MavlinkUdpLink.send`` packs it with the link's encoder; this packs it with the
+    component's own (its ids and sequence numbers), one encoder per link.
+    """
+
+    def __init__(self, message: Any, encoder: Any) -> None:
+        self.message = message
+        self.encoder = encoder
+
+    def pack(self, _link_encoder: Any) -> bytes:
+        """The message packed as the component."""
+        return bytes(self.message.pack(self.encoder))
+
+    def get_type(self) -> str:
+        """The wrapped message's type."""
+        return str(self.message.get_type())
 
 
 @dataclass(frozen=True)
@@ -88,6 +154,7 @@ class Snapshot:
     origin_alt_amsl_m: float
     attitude_nan: bool = False
     autopilot: str = "px4"
+    gimbal: GimbalSnapshot | None = None
 
     @property
     def ardupilot(self) -> bool:
@@ -304,6 +371,110 @@ def _ekf_status(snap: Snapshot) -> object | None:
     return apm.MAVLink_ekf_status_report_message(flags, 0.1, 0.1, 0.1, 0.05, 0.0, 0.0)
 
 
+def _gimbal_flags(yaw_lock: bool) -> int:
+    """GIMBAL_DEVICE_FLAGS (and the equal GIMBAL_MANAGER_FLAGS) for the gimbal's mode."""
+    frame = (
+        mavlink.GIMBAL_DEVICE_FLAGS_YAW_LOCK | mavlink.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME
+        if yaw_lock
+        else mavlink.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME
+    )
+    return mavlink.GIMBAL_DEVICE_FLAGS_ROLL_LOCK | mavlink.GIMBAL_DEVICE_FLAGS_PITCH_LOCK | frame
+
+
+def _gimbal_limits(config: GimbalConfig) -> tuple[float, float, float, float, float, float]:
+    pitch_min, pitch_max = config.pitch_limits_rad
+    yaw_min, yaw_max = config.yaw_limits_rad
+    return 0.0, 0.0, pitch_min, pitch_max, yaw_min, yaw_max
+
+
+def _gimbal_manager_information(snap: Snapshot) -> object | None:
+    g = snap.gimbal
+    if g is None:
+        return None
+    return mavlink.MAVLink_gimbal_manager_information_message(
+        _boot_ms(snap), GIMBAL_CAPABILITIES, GIMBAL_DEVICE_ID, *_gimbal_limits(g.config)
+    )
+
+
+def _gimbal_manager_status(snap: Snapshot) -> object | None:
+    g = snap.gimbal
+    if g is None:
+        return None
+    c = g.control
+    return mavlink.MAVLink_gimbal_manager_status_message(
+        _boot_ms(snap),
+        _gimbal_flags(g.attitude.yaw_lock),
+        GIMBAL_DEVICE_ID,
+        c.primary_sysid,
+        c.primary_compid,
+        c.secondary_sysid,
+        c.secondary_compid,
+    )
+
+
+def _gimbal_device_information(snap: Snapshot) -> object | None:
+    g = snap.gimbal
+    if g is None or g.failed:
+        return None
+    return mavlink.MAVLink_gimbal_device_information_message(
+        _boot_ms(snap),
+        b"siamfollow",
+        b"sim 2-axis gimbal",
+        b"",
+        1,  # firmware 1.0.0 (major in the low byte)
+        0,
+        0x5157_0154,
+        GIMBAL_CAPABILITIES,  # the device flags have the same bits as the manager's
+        0,
+        *_gimbal_limits(g.config),
+        0,  # a separate component: the device id field stays 0
+    )
+
+
+def _gimbal_device_attitude_status(snap: Snapshot) -> object | None:
+    g = snap.gimbal
+    if g is None or g.failed:
+        return None
+    a = g.attitude
+    # In the frame the flags name: yaw from North when locked, else from the heading.
+    yaw, yaw_rate = (
+        (a.yaw_ned_rad, a.yaw_ned_rate_rad_s) if a.yaw_lock else (a.yaw_rad, a.yaw_rate_rad_s)
+    )
+    pitch_min, pitch_max = g.config.pitch_limits_rad
+    yaw_min, yaw_max = g.config.yaw_limits_rad
+    failure = 0
+    if min(a.pitch_rad - pitch_min, pitch_max - a.pitch_rad) < _AT_LIMIT_RAD:
+        failure |= mavlink.GIMBAL_DEVICE_ERROR_FLAGS_AT_PITCH_LIMIT
+    if min(a.yaw_rad - yaw_min, yaw_max - a.yaw_rad) < _AT_LIMIT_RAD:
+        failure |= mavlink.GIMBAL_DEVICE_ERROR_FLAGS_AT_YAW_LIMIT
+    s = snap.state
+    return mavlink.MAVLink_gimbal_device_attitude_status_message(
+        0,
+        0,
+        _boot_ms(snap),
+        _gimbal_flags(a.yaw_lock),
+        list(quaternion_from_pitch_yaw(a.pitch_rad, yaw)),
+        # the angular velocity vector in that frame: yaw about z, pitch about the
+        # camera's own pitch axis (the frame's y turned by the yaw)
+        -a.pitch_rate_rad_s * math.sin(yaw),
+        a.pitch_rate_rad_s * math.cos(yaw),
+        yaw_rate,
+        failure,
+        s.yaw_rad,  # delta_yaw: q_earth = q(delta_yaw) * q_vehicle
+        s.yaw_rate_rad_s,
+        0,  # a separate component: the device id field stays 0
+    )
+
+
+def _gimbal_device_heartbeat(snap: Snapshot) -> object | None:
+    g = snap.gimbal
+    if g is None or g.failed:
+        return None
+    return mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
+    )
+
+
 _BUILDERS = {
     "HEARTBEAT": _heartbeat,
     "SYS_STATUS": _sys_status,
@@ -316,6 +487,11 @@ _BUILDERS = {
     "BATTERY_STATUS": _battery_status,
     "ALTITUDE": _altitude,
     "EKF_STATUS_REPORT": _ekf_status,
+    "GIMBAL_MANAGER_INFORMATION": _gimbal_manager_information,
+    "GIMBAL_MANAGER_STATUS": _gimbal_manager_status,
+    "GIMBAL_DEVICE_INFORMATION": _gimbal_device_information,
+    "GIMBAL_DEVICE_ATTITUDE_STATUS": _gimbal_device_attitude_status,
+    "GIMBAL_DEVICE_HEARTBEAT": _gimbal_device_heartbeat,
 }
 
 

@@ -2,11 +2,12 @@
 
 Three threads: physics (fixed rate, absolute deadlines), telemetry streams (a
 :class:`PeriodicScheduler`) and receive (``select`` over the links). One lock guards the
-commander and the multicopter; every critical section is short.
+commander, the multicopter and the gimbal; every critical section is short.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import select
@@ -17,19 +18,35 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from follow.core import FlightMode, Pose
 from sim.autopilot.ardupilot import ARDUCOPTER_PARAMS, ArduCopterCommander
 from sim.autopilot.commander import Commander
 from sim.autopilot.config import DEFAULT_STREAM_RATES_HZ, AutopilotConfig
+from sim.autopilot.gimbal import Gimbal, GimbalAttitude, GimbalConfig, GimbalControl
 from sim.autopilot.handlers import MessageHandler
 from sim.autopilot.link import MavlinkUdpLink
 from sim.autopilot.modes import LandedState, Px4Mode
-from sim.autopilot.params import DEFAULT_PARAMS, ParamStore
+from sim.autopilot.params import DEFAULT_PARAMS, GIMBAL_PARAMS, ParamStore
 from sim.autopilot.scheduler import PeriodicScheduler, RateStats
-from sim.autopilot.telemetry import Snapshot, build_message
+from sim.autopilot.telemetry import (
+    GIMBAL_DEVICE_COMPID,
+    GIMBAL_DEVICE_STREAMS,
+    ComponentMessage,
+    GimbalSnapshot,
+    Snapshot,
+    build_message,
+)
 from sim.dynamics import DynamicsConfig, Multicopter, WindConfig
 
-__all__ = ["SetpointRecord", "SimVehicle", "SimVehicleError", "VehicleTruth"]
+__all__ = [
+    "SetpointRecord",
+    "SimVehicle",
+    "SimVehicleError",
+    "VehicleTruth",
+    "gimbal_config_from_scenario",
+]
 
 _LOG = logging.getLogger(__name__)
 _MAX_CATCH_UP_STEPS = 10
@@ -126,6 +143,30 @@ class VehicleTruth:
     battery_remaining_frac: float
     mode_changes: tuple[tuple[float, Any], ...]  # (monotonic time, personality's mode)
     autopilot_mode: str = ""  # the personality's mode by name (HOLD, GUIDED, BRAKE ...)
+    gimbal: GimbalAttitude | None = None  # the gimbal's actual attitude; None: no gimbal
+    gimbal_control: GimbalControl | None = None  # who controls it (None: no gimbal)
+
+
+def gimbal_config_from_scenario(scenario: Any) -> GimbalConfig | None:
+    """The gimbal a scenario's ``gimbal`` section describes (enabled), None without one.
+
+    Its limits, slew, lag and attitude rate; it starts at the camera's pitch
+    (``camera.pitch_down_deg`` below level), looking ahead.
+    """
+    spec = getattr(scenario, "gimbal", None)
+    if spec is None:
+        return None
+    return GimbalConfig(
+        enabled=True,
+        pitch_min_deg=float(spec.pitch_min_deg),
+        pitch_max_deg=float(spec.pitch_max_deg),
+        yaw_min_deg=-float(spec.yaw_limit_deg),
+        yaw_max_deg=float(spec.yaw_limit_deg),
+        slew_rate_deg_s=float(spec.slew_rate_deg_s),
+        lag_time_constant_s=float(spec.lag_time_constant_s),
+        attitude_status_rate_hz=float(spec.attitude_rate_hz),
+        start_pitch_deg=-float(scenario.camera.pitch_down_deg),
+    )
 
 
 class SimVehicle:
@@ -133,7 +174,8 @@ class SimVehicle:
 
     Like PX4 SITL it sends from its own UDP socket to ``host:api_port`` (MAVSDK listens
     with ``udpin://127.0.0.1:<api_port>``) and answers whoever talks to it; with
-    ``gcs_port`` a second, ground-station link does the same on that port.
+    ``gcs_port`` a second, ground-station link does the same on that port. With
+    ``config.gimbal.enabled`` it carries a gimbal (component 154) that it manages.
     """
 
     def __init__(
@@ -166,7 +208,12 @@ class SimVehicle:
             else None
         )
         ardupilot = self.config.autopilot == "ardupilot"
-        self.params = ParamStore(params, specs=ARDUCOPTER_PARAMS if ardupilot else DEFAULT_PARAMS)
+        has_gimbal = self.config.gimbal.enabled
+        self.params = ParamStore(
+            params,
+            specs=(ARDUCOPTER_PARAMS if ardupilot else DEFAULT_PARAMS)
+            + (GIMBAL_PARAMS if has_gimbal else ()),
+        )
         self.uid = 0x5157_0000 + (seed & 0xFFFF)
         self._multicopter = Multicopter(
             dynamics,
@@ -178,6 +225,11 @@ class SimVehicle:
         )
         commander_class = ArduCopterCommander if ardupilot else Commander
         self.commander = commander_class(self._multicopter, self.params, self.config)
+        self.gimbal = (
+            Gimbal(self.config.gimbal, self._multicopter.state().yaw_rad) if has_gimbal else None
+        )
+        self.gimbal_control = GimbalControl()  # the gimbal manager's: nobody at start
+        self._device_encoders: dict[str, Any] = {}  # per link: the gimbal device's encoder
         self._home_sent: tuple[float, float, float] | None = None
         self.lock = threading.RLock()
         self._host = host
@@ -193,21 +245,45 @@ class SimVehicle:
         self.physics_overruns = 0
         for name in DEFAULT_STREAM_RATES_HZ:
             self.scheduler.add(name, self.config.stream_rate_hz(name), self._stream_sender(name))
+        if has_gimbal:
+            g = self.config.gimbal
+            for name, rate in (
+                ("GIMBAL_MANAGER_STATUS", g.manager_status_rate_hz),
+                ("GIMBAL_DEVICE_ATTITUDE_STATUS", g.attitude_status_rate_hz),
+                ("GIMBAL_DEVICE_HEARTBEAT", 1.0),
+            ):
+                self.scheduler.add(name, rate, self._stream_sender(name))
 
     @classmethod
     def from_scenario(
         cls,
         scenario: Any,
         params: Mapping[str, float] | None = None,
+        gimbal: bool | GimbalConfig | None = None,
         **kwargs: Any,
     ) -> SimVehicle:
         """A vehicle at a scenario's start pose, in its wind, seeded by its seed.
 
         ``scenario`` is a ``sim.scenario.Scenario``; its ``vehicle.takeoff_alt_m`` becomes
-        MIS_TAKEOFF_ALT unless ``params`` sets it. Other keyword arguments go to the
-        constructor (ports, dynamics, config).
+        MIS_TAKEOFF_ALT unless ``params`` sets it. The vehicle carries the gimbal of the
+        scenario's ``gimbal`` section where it has one; ``gimbal`` True carries one anyway
+        (the defaults without a section), a ``GimbalConfig`` that one, False none. Other
+        keyword arguments go to the constructor (ports, dynamics, config).
         """
         v, w = scenario.vehicle, scenario.wind
+        from_file = gimbal_config_from_scenario(scenario)
+        if gimbal is False:
+            chosen: GimbalConfig | None = GimbalConfig()
+        elif isinstance(gimbal, GimbalConfig):
+            chosen = dataclasses.replace(gimbal, enabled=True)
+        elif gimbal:
+            chosen = from_file or GimbalConfig(enabled=True)
+        else:
+            chosen = from_file
+        if chosen is not None:
+            kwargs["config"] = dataclasses.replace(
+                kwargs.get("config") or AutopilotConfig(), gimbal=chosen
+            )
         config = kwargs.get("config")
         takeoff = (
             {}
@@ -246,6 +322,9 @@ class SimVehicle:
         try:
             for name, port in self._ports.items():
                 self.links[name] = MavlinkUdpLink(name, self._host, port)
+                self._device_encoders[name] = mavlink.MAVLink(
+                    None, srcSystem=1, srcComponent=GIMBAL_DEVICE_COMPID
+                )
         except OSError as exc:
             self._close_links()
             raise SimVehicleError(f"cannot open MAVLink UDP socket: {exc}") from exc
@@ -315,6 +394,8 @@ class SimVehicle:
                 battery_remaining_frac=c.battery_state().remaining_frac,
                 mode_changes=mode_changes,
                 autopilot_mode=c.wire_mode.name,
+                gimbal=self.gimbal.attitude() if self.gimbal is not None else None,
+                gimbal_control=self.gimbal_control if self.gimbal is not None else None,
             )
 
     def setpoint_log(self) -> list[SetpointRecord]:
@@ -380,6 +461,24 @@ class SimVehicle:
             if self._setpoint_file is not None:
                 self._setpoint_file.write(",".join(repr(v) for v in record) + "\n")
 
+    def gimbal_device_message(self, message: Any, link_name: str) -> ComponentMessage:
+        """``message`` as the gimbal device (component 154) sends it on that link."""
+        return ComponentMessage(message, self._device_encoders[link_name])
+
+    def gimbal_failed(self) -> bool:
+        """SIM_GIMBAL_FAIL is set: the gimbal device neither moves nor talks."""
+        return self.gimbal is not None and self.params.get_int("SIM_GIMBAL_FAIL") == 1
+
+    def _gimbal_snapshot(self) -> GimbalSnapshot | None:
+        if self.gimbal is None:
+            return None
+        return GimbalSnapshot(
+            config=self.config.gimbal,
+            attitude=self.gimbal.attitude(),
+            control=self.gimbal_control,
+            failed=self.gimbal_failed(),
+        )
+
     def snapshot(self) -> Snapshot:
         """What the telemetry streams report, taken under the lock."""
         with self.lock:
@@ -398,16 +497,21 @@ class SimVehicle:
                 origin_alt_amsl_m=self.config.home_alt_amsl_m,
                 attitude_nan=self.params.get_int("SIM_ATT_NAN") == 1,
                 autopilot=self.config.autopilot,
+                gimbal=self._gimbal_snapshot(),
             )
 
     def _stream_sender(self, name: str) -> Callable[[], None]:
+        from_device = name in GIMBAL_DEVICE_STREAMS
+
         def send() -> None:
             snap = self.snapshot()
             message = build_message(name, snap)
             if message is None:
                 return
-            for link in list(self.links.values()):
-                link.send(message)
+            for link_name, link in list(self.links.items()):
+                link.send(
+                    self.gimbal_device_message(message, link_name) if from_device else message
+                )
             if name == "HEARTBEAT" and snap.ardupilot and snap.health_ok:
                 self._send_home_if_changed(snap)
 
@@ -433,6 +537,9 @@ class SimVehicle:
                 with self.lock:
                     self.commander.step(dt_sim)
                     mode = self.commander.wire_mode
+                    if self.gimbal is not None:
+                        self.gimbal.failed = self.gimbal_failed()
+                        self.gimbal.step(dt_sim, self._multicopter.state().yaw_rad)
                 if mode is not self._logged_mode:
                     self._logged_mode = mode
                     self.record_command(f"mode:{mode.name}", 0, 0, [0.0, 0.0, 0.0], 0)

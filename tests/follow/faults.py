@@ -296,6 +296,17 @@ async def _attitude_ok(ctx: FaultContext) -> None:
     await _close_gcs(ctx)
 
 
+async def _gimbal_silent(ctx: FaultContext) -> None:
+    """The gimbal device stops moving and reporting (the sim's SIM_GIMBAL_FAIL)."""
+    await asyncio.to_thread(_set_vehicle_param, ctx, "SIM_GIMBAL_FAIL", 1, True)
+    ctx.t_fault = time.monotonic()
+
+
+async def _gimbal_back(ctx: FaultContext) -> None:
+    await asyncio.to_thread(_set_vehicle_param, ctx, "SIM_GIMBAL_FAIL", 0, True)
+    await _close_gcs(ctx)
+
+
 async def _drain_battery(ctx: FaultContext) -> None:
     """Drain the pack in seconds; the fault begins when the vehicle's failsafe acts."""
     await asyncio.to_thread(_set_vehicle_param, ctx, "SIM_BAT_MIN_PCT", 6.0, False)
@@ -323,6 +334,7 @@ async def _close_gcs(ctx: FaultContext) -> None:
 
 
 _FENCE_M = 6.0
+_GIMBAL_SCENARIO = REPO_ROOT / "configs" / "scenarios" / "walking_person_gimbal.yaml"
 
 
 async def _cross_fence(ctx: FaultContext) -> None:
@@ -457,6 +469,11 @@ FAULTS: dict[str, Fault] = {
             max_stop_s=_MODE_SEEN_S,
         ),
         Fault(
+            "gimbal stops reporting", "zero, HOLD: gimbal stopped reporting; control "
+            "released", _gimbal_silent, restore=_gimbal_back, needs_gcs=True,
+            overrides=("gimbal.enabled=true", f"sim.scenario={_GIMBAL_SCENARIO}"),
+        ),
+        Fault(
             "geofence breach", "HOLD", _cross_fence,
             overrides=(f"safety.geofence_radius_m={_FENCE_M}",),
         ),
@@ -508,11 +525,14 @@ async def _retained_state(broker: MosquittoBroker) -> dict[str, Any] | None:
 
 
 def _moving(result: dict[str, Any]) -> bool:
+    """A tick that commanded motion: the vehicle's, or the gimbal's."""
     cmd = result.get("safe_command") or {}
-    return bool(result.get("sending")) and any(
+    gimbal = result.get("gimbal_command") or {}
+    vehicle = bool(result.get("sending")) and any(
         abs(float(cmd.get(k) or 0.0)) > 1e-6
         for k in ("forward_m_s", "right_m_s", "down_m_s", "yaw_rate_deg_s")
     )
+    return vehicle or any(abs(float(v or 0.0)) > 1e-6 for v in gimbal.values())
 
 
 def _vehicle_moving(record: Any) -> bool:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from follow.core.geometry import CameraModel
 from sim.scenario import (
@@ -219,3 +220,29 @@ def test_scenario_is_hashable_and_reproducible() -> None:
     a = scenario_from_dict(_minimal(seed=5))
     b = Scenario.model_validate(a.model_dump())
     assert a == b
+
+
+def test_a_scenario_extends_another_key_by_key(tmp_path: Path) -> None:
+    base = tmp_path / "base.yaml"
+    base.write_text(yaml.safe_dump(_minimal(camera={"pitch_down_deg": 35, "fps": 25})))
+    child = tmp_path / "child.yaml"
+    child.write_text(
+        "extends: base.yaml\nname: child\ncamera: {pitch_down_deg: 30}\ngimbal: {}\n"
+        "operator: {changes: [{after_engage_s: 5, set: {follow_distance_m: 20}}]}\n"
+    )
+    s = load_scenario(child)
+    assert s.name == "child" and s.camera.pitch_down_deg == 30 and s.camera.fps == 25
+    assert s.gimbal is not None and s.gimbal.pitch_min_deg == -90.0
+    assert s.operator.changes[0].set == {"follow_distance_m": 20.0}
+    assert load_scenario(base).gimbal is None and load_scenario(base).operator.changes == ()
+
+
+def test_a_bad_extends_names_the_file(tmp_path: Path) -> None:
+    loop = tmp_path / "loop.yaml"
+    loop.write_text("extends: loop.yaml\nname: loop\n")
+    with pytest.raises(ScenarioError, match="extends this file again"):
+        load_scenario(loop)
+    missing = tmp_path / "missing.yaml"
+    missing.write_text("extends: nowhere.yaml\nname: missing\n")
+    with pytest.raises(ScenarioError, match=r"missing\.yaml: extends: cannot read"):
+        load_scenario(missing)

@@ -94,11 +94,26 @@
     $("score").textContent = s.lost ? fmt(s.score, 2) + " (LOST)" : fmt(s.score, 2);
     $("fps").textContent = fmt(s.tracker_fps, 1, "fps");
     $("battery").textContent = fmt(tel.battery_pct, 0, "%");
+    showGimbal(s.gimbal);
     $("refusal").textContent = msg.last_refusal || "-";
     $("faults").textContent = String(s.fault_count || 0);
     $("vehicle").textContent = msg.vehicle_id || "";
     setControl(msg.control);
     showParams(msg.params || []);
+  }
+
+  // The gimbal's angles (pitch from the horizon, yaw from the heading) and who points it.
+  function showGimbal(g) {
+    if (!g) {
+      $("gimbal").textContent = "-";
+      $("gimbal-control").textContent = "-";
+      return;
+    }
+    $("gimbal").textContent =
+      "pitch " + fmt(g.pitch_deg, 1, "\u00b0") + ", yaw " + fmt(g.yaw_deg, 1, "\u00b0");
+    let who = g.controller === "app" ? "this app" : g.controller || "nobody";
+    if (g.pointing) who += " (pointing)";
+    $("gimbal-control").textContent = who;
   }
 
   function setControl(control) {
