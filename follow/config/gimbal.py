@@ -19,7 +19,11 @@ class GimbalAxisConfig(Section):
     )
     ki_per_s2: float = Field(default=0.0, ge=0.0, le=20.0, description="Integral gain (1/s^2).")
     deadband_deg: float = Field(
-        default=0.3, ge=0.0, le=10.0, description="Errors inside this are zero (deg)."
+        default=1.0,
+        ge=0.0,
+        le=10.0,
+        description="Errors inside this are zero (deg): the gimbal does not chase the box's "
+        "jitter, which the range estimate would feel.",
     )
     max_rate_deg_s: float = Field(
         default=60.0, gt=0.0, le=360.0, description="Rate command limit (deg/s)."

@@ -300,7 +300,8 @@ def test_the_step_takes_the_gimbal_on_engage_and_centres_the_target() -> None:
     los = flight.step.estimate.los_pitch_deg  # type: ignore[union-attr]
     truth = -math.degrees(math.atan2(HEIGHT_M - 0.9, math.hypot(*TARGET_NE_M)))
     assert los == pytest.approx(truth, abs=1.0)  # it started 11 deg above, at -20
-    assert flight.pitch == pytest.approx(los, abs=0.5)
+    deadband = flight.step.config.gimbal.pitch.deadband_deg  # where the loop stops
+    assert flight.pitch == pytest.approx(los, abs=deadband + 0.2)
     last = flight.outputs[-1]
     assert abs(last.estimate.error_y_norm) < 0.05  # type: ignore[union-attr]
     released = flight.operate("disengage")
