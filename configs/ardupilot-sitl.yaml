@@ -16,7 +16,6 @@ source:
 tracker:                       # SiamAPN on the sim camera's frames, as in configs/sim.yaml
   type: siamapn                #   (--set tracker.type=oracle: the sim's true box instead)
   precision: auto
-  lost_score: 0.8
   lost_after_frames: 3
 
 camera:

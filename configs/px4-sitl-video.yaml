@@ -15,13 +15,13 @@ source:
   stall_timeout_s: 1.0
 
 tracker:
-  # The shipped checkpoint is trained on the synthetic world only: on real footage it
-  # trails OpenCV's CSRT (docs/model-card.md). Give weights trained on real data here.
+  # The shipped checkpoint: SiamAPN on NanoTrack v2's backbone, its heads trained on real
+  # aerial crops (research use only, docs/model-card.md); or give your own weights here.
   type: siamapn
-  # weights: PATH             # unset: the shipped weights/siamapn-sim.pt
+  # weights: PATH             # unset: the shipped weights/siamapn-mobile.pt
   device: cpu
   precision: auto
-  lost_score: 0.8
+  # lost_score: unset: the threshold calibrated with the weights (docs/model-card.md)
   lost_after_frames: 3
 
 camera:                        # match the Gazebo camera model's sensor

@@ -16,14 +16,14 @@ source:
   stall_timeout_s: 0.5
 
 tracker:
-  # The shipped checkpoint is trained on the synthetic world only: on real footage it
-  # trails OpenCV's CSRT (docs/model-card.md). Give weights trained on real data here.
+  # The shipped checkpoint: SiamAPN on NanoTrack v2's backbone, its heads trained on real
+  # aerial crops (research use only, docs/model-card.md); or give your own weights here.
   type: siamapn
-  # weights: PATH             # unset: the shipped weights/siamapn-sim.pt
+  # weights: PATH             # unset: the shipped weights/siamapn-mobile.pt
   device: cpu
   precision: auto             # bf16 on a CPU with native bf16 (AMX, AVX512-BF16)
   # packed_graph: true        # bf16 on a CPU: prepacked oneDNN convs (docs/tracker.md)
-  lost_score: 0.8
+  # lost_score: unset: the threshold calibrated with the weights (docs/model-card.md)
   lost_after_frames: 3
 
 camera:

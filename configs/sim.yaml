@@ -12,7 +12,7 @@ source:
 tracker:
   type: siamapn                # weights unset: the shipped checkpoint (docs/model-card.md)
   precision: auto              # bf16 on CPUs with native bf16 (AMX), fp16 on CUDA, else fp32
-  lost_score: 0.8              # calibrated on a validation export (docs/model-card.md)
+                               # lost_score unset: the threshold calibrated with the weights
   lost_after_frames: 3         # lost after 3 low frames in a row; low frames never steer
 
 camera:

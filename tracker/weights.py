@@ -5,7 +5,8 @@ tracker``, ``follow replay``, the app's ``tracker.weights``) uses :func:`resolve
 so an omitted ``--weights`` means the shipped checkpoint, never random weights. Random
 weights (valid anchors, tracking nothing) need the explicit word ``random``.
 
-The file is ``weights/siamapn-sim.pt`` of the checkout (beside the ``tracker`` package),
+The file is ``weights/siamapn-mobile.pt`` (SiamAPN on NanoTrack v2's backbone, trained on
+real crops; docs/model-card.md) of the checkout (beside the ``tracker`` package),
 or of an installed package's data files (``<prefix>/share/siamfollow/weights/``, the
 same two places as ``follow.core.data_files``). A missing file is a
 :class:`WeightsNotFoundError` that names the path and the way out, never a silent
@@ -35,12 +36,12 @@ __all__ = [
     "shipped_weights_path",
 ]
 
-SHIPPED_WEIGHTS = "siamapn-sim.pt"
+SHIPPED_WEIGHTS = "siamapn-mobile.pt"
 RANDOM_WEIGHTS = "random"
 _CHECKOUT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights"
 _WEIGHTS_DIR = (
     _CHECKOUT_WEIGHTS
-    if (_CHECKOUT_WEIGHTS / "siamapn-sim.pt").is_file()
+    if (_CHECKOUT_WEIGHTS / SHIPPED_WEIGHTS).is_file()
     else Path(sys.prefix) / "share" / "siamfollow" / "weights"
 )
 
@@ -50,7 +51,7 @@ class WeightsNotFoundError(CheckpointError):
 
 
 def shipped_weights_path() -> Path:
-    """Where the shipped checkpoint lives (``weights/siamapn-sim.pt``; see the module doc)."""
+    """Where the shipped checkpoint lives (``weights/siamapn-mobile.pt``; see the module doc)."""
     return _WEIGHTS_DIR / SHIPPED_WEIGHTS
 
 

@@ -30,7 +30,7 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--weights",
         default=None,
-        help="SiamAPN weights for siamapn (default: the shipped weights/siamapn-sim.pt)",
+        help="SiamAPN weights for siamapn (default: the shipped weights/siamapn-mobile.pt)",
     )
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument(

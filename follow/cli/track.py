@@ -35,7 +35,7 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--weights",
         help="official SiamAPN or siamfollow checkpoint (default: the shipped "
-        "weights/siamapn-sim.pt; 'random' for untrained weights that track nothing)",
+        "weights/siamapn-mobile.pt; 'random' for untrained weights that track nothing)",
     )
     p.add_argument("--out", default="runs/track", help="output folder (default runs/track)")
     p.add_argument(

@@ -41,9 +41,12 @@ def test_onnx_boxes_agree_with_torch_on_real_sequences(
 ) -> None:
     seq = read_otb_sequence(shared_data / "sot" / name)
     frames = [cv2.imread(str(p)) for p in seq.frame_paths[:FRAMES]]
-    config = tracker.TrackerConfig(precision="fp32")
-    reference = tracker.SiamAPNTracker(load_weights(None), config)
-    candidate = tracker.SiamAPNTracker(None, config, inference=OnnxInferenceModel(onnx_dir))
+    model = load_weights(None)
+    inference = OnnxInferenceModel(onnx_dir)
+    assert inference.inference_defaults == model.inference_defaults  # carried with the graphs
+    config = tracker.TrackerConfig.for_model(model, precision="fp32")
+    reference = tracker.SiamAPNTracker(model, config)
+    candidate = tracker.SiamAPNTracker(None, config, inference=inference)
     ious = stepwise_iou(reference, candidate, frames, seq.boxes_xywh_px[0])
     assert float(np.mean(ious)) >= 0.95, ious
 

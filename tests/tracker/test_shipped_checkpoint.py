@@ -1,6 +1,7 @@
-"""The shipped checkpoint, weights/siamapn-sim.pt: it loads strictly, carries its
-provenance, is the app's default, and stays on target on a held-out sim sequence (an
-export seed never used in training or for tuning)."""
+"""The shipped checkpoint, weights/siamapn-mobile.pt: SiamAPN on NanoTrack v2's backbone.
+It loads strictly, carries its provenance, licences and tuned inference constants, is the
+default of every entry point, and stays on target on a held-out sim sequence (an export
+seed never used in training or for tuning)."""
 
 from __future__ import annotations
 
@@ -19,20 +20,32 @@ from tracker.untrained import untrained_with_valid_anchors
 from tracker.weights import shipped_weights_path
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-WEIGHTS = REPO_ROOT / "weights" / "siamapn-sim.pt"
+WEIGHTS = REPO_ROOT / "weights" / "siamapn-mobile.pt"
 
 
 def test_shipped_checkpoint_loads_strictly_with_its_provenance() -> None:
-    assert WEIGHTS.stat().st_size <= 32 * 1024 * 1024
+    assert WEIGHTS.stat().st_size <= 10 * 1024 * 1024
     checkpoint = torch.load(WEIGHTS, map_location="cpu", weights_only=True)
     assert checkpoint["format"] == "siamfollow-checkpoint" and checkpoint["arch"] == "siamapn"
+    assert checkpoint["model_config"]["backbone"] == "nanotrack_v2"
     meta = checkpoint["metadata"]
-    assert meta["pairs_seen"] > 0 and meta["train_config"]["sources"]
-    assert all(s["type"] == "sim" for s in meta["train_config"]["sources"])
-    assert meta["real_data_used_for_training"] is False
-    assert meta["export_datasets"]["test_seed"] == 4242
+    assert meta["pairs_seen"] > 0
+    card = meta["card"]
+    assert card["backbone"]["licence"] == "Apache-2.0"
+    assert {d["name"] for d in card["training_data"]} == {"train-sot", "siamfollow sim export"}
+    assert all(d["licence"] for d in card["training_data"])
+    inference = meta["inference"]
+    assert set(inference) >= {"lr", "window_influence", "penalty_k", "lost_score_threshold"}
     model = tracker.load_siamapn(WEIGHTS)
-    assert sum(p.numel() for p in model.parameters()) == 15_149_005
+    assert model.inference_defaults == inference
+    assert sum(p.numel() for p in model.parameters()) < 1_000_000
+
+
+def test_shipped_inference_constants_reach_the_tracker() -> None:
+    model = tracker.load_siamapn(WEIGHTS)
+    settings = tracker.TrackerConfig.for_model(model)
+    for name, value in model.inference_defaults.items():
+        assert getattr(settings, name) == value, name
 
 
 def test_shipped_checkpoint_is_the_default_tracker() -> None:

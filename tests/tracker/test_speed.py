@@ -12,6 +12,7 @@ from tracker import build_siamapn
 from tracker.inference import cpu_supports_bf16
 from tracker.speed import ModeTiming, count_macs, time_modes
 from tracker.speed_report import run
+from tracker.weights import load_weights
 
 
 def test_mac_count_matches_the_spec() -> None:
@@ -46,7 +47,10 @@ def test_one_round_reports_every_mode() -> None:
         "device",
     ):
         assert key in line
-    assert line["params"] == 15_149_005
+    shipped = load_weights(None)  # the default the bench times
+    assert line["params"] == sum(p.numel() for p in shipped.parameters())
+    assert line["backbone"] == shipped.config.backbone
+    assert set(line["cpu"]) >= {"avx2", "avx512", "amx", "native_bf16"}
     assert line["burst"] == 2
     if cpu_supports_bf16():  # the plain bf16 graph timed beside the packed one, last
         names = [m["mode"] for m in line["modes"]]
