@@ -7,7 +7,8 @@ For each N: N processes spinning in a Python loop (normal priority) start, the d
 sim flies for ``--seconds`` (the sim vehicle as its own process, the real MAVSDK core,
 the sim camera, the shipped SiamAPN), then the busy processes stop. One JSON line per N:
 setpoint rate, largest and p99 gap between the app's setpoints, watchdog trips, the
-tracker's fps in the loop and its p95 inference time, frame-to-setpoint latency p50/p95.
+tracker's fps in the loop and its p95 inference time, frame-to-setpoint latency p50/p95,
+the time FOLLOWING and the track losses.
 """
 
 from __future__ import annotations
@@ -57,6 +58,7 @@ async def _fly(seconds: float, tracker: str, extra: list[str]) -> dict[str, Any]
         "frame_to_setpoint_latency_ms_p50": summary.get("frame_to_setpoint_latency_ms_p50"),
         "frame_to_setpoint_latency_ms_p95": summary.get("frame_to_setpoint_latency_ms_p95"),
         "following_s": (summary.get("state_durations_s") or {}).get("FOLLOWING"),
+        "track_losses": summary.get("track_losses"),
         **openmp_settings(),
     }
 

@@ -67,21 +67,22 @@ class _Search(nn.Module):
 def export_onnx(model: SiamAPN, out_dir: Path, weights_sha256: str | None = None) -> list[Path]:
     """Write the template and search graphs (fp32) and their description to ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    net = model.float().eval()
-    arch = model.config
+    net = model.float().eval()  # the wrappers below are exported in eval mode and left there,
+    arch = model.config  # so the caller's network stays in eval mode with its statistics
     ez, ex = arch.exemplar_size_px, arch.instance_size_px
     z = torch.rand(1, 3, ez, ez) * 255
     x = torch.rand(1, 3, ex, ex) * 255
+    template, search = _Template(net).eval(), _Search(net).eval()
     with torch.no_grad():
-        apn_kernel, head_kernel = _Template(net)(z)
+        apn_kernel, head_kernel = template(z)
     kernels = ["apn_kernel", "head_kernel"]
     outputs = ["cls1", "cls2", "cls3", "loc", "shape"]
     torch.onnx.export(
-        _Template(net), (z,), str(out_dir / TEMPLATE_ONNX),
+        template, (z,), str(out_dir / TEMPLATE_ONNX),
         input_names=["z"], output_names=kernels, opset_version=_OPSET, dynamo=False,
     )  # fmt: skip
     torch.onnx.export(
-        _Search(net), (x, apn_kernel, head_kernel), str(out_dir / SEARCH_ONNX),
+        search, (x, apn_kernel, head_kernel), str(out_dir / SEARCH_ONNX),
         input_names=["x", *kernels], output_names=outputs, opset_version=_OPSET, dynamo=False,
     )  # fmt: skip
     meta = {

@@ -51,6 +51,8 @@ def count_macs(model: SiamAPN, exemplar_px: int = 127, instance_px: int = 287) -
             total[0] += output.numel() * module.in_channels * k // module.groups
 
     handles = [m.register_forward_hook(hook) for m in model.modules()]
+    was_training = model.training
+    model.eval()  # counting must not move BatchNorm statistics
     try:
         with torch.inference_mode():
             z = torch.zeros(1, 3, exemplar_px, exemplar_px)
@@ -66,6 +68,7 @@ def count_macs(model: SiamAPN, exemplar_px: int = 127, instance_px: int = 287) -
     finally:
         for h in handles:
             h.remove()
+        model.train(was_training)
     size = out.shape.shape[-1] ** 2
     xcorr = size * (
         template.apn_kernel.shape[1] * template.apn_kernel.shape[-1] ** 2

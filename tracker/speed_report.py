@@ -215,6 +215,8 @@ def _ratios(line: dict[str, Any], by_name: dict[str, dict[str, Any]], threads: i
     for name, result in agreement.items():
         if result.get("faithful"):
             faithful.add(name)
+        else:  # measured, and not faithful: ONNX Runtime too
+            faithful.discard(name)
     candidates = [by_name[n] for n in faithful if n in by_name]
     if not candidates:
         return

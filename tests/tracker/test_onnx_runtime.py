@@ -1,5 +1,6 @@
 """ONNX export and the ONNX Runtime backend: its boxes against the torch path on the real
-sequences (step-wise, from the same state), and the app's runtime switch."""
+sequences (step-wise, from the same state), the app's runtime switch, and an export that
+leaves the network as it found it."""
 
 from __future__ import annotations
 
@@ -8,12 +9,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+import torch
 
 import tracker
 from follow.cli import main
 from follow.config import load_config
 from tracker.agreement import stepwise_iou
-from tracker.onnx_runtime import OnnxInferenceModel
+from tracker.onnx_runtime import OnnxInferenceModel, export_onnx
+from tracker.speed import count_macs
 from tracker.train.datasets import read_otb_sequence
 from tracker.weights import load_weights
 
@@ -59,3 +62,13 @@ def test_the_app_config_selects_the_runtime(onnx_dir: Path) -> None:
     assert isinstance(frame_tracker._tracker._model, OnnxInferenceModel)
     with pytest.raises(Exception, match="onnx_dir"):
         load_config(None, ["tracker.runtime=onnxruntime"])
+
+
+def test_export_leaves_the_network_in_eval_mode_with_its_statistics(tmp_path: Path) -> None:
+    model = load_weights(None)
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    export_onnx(model, tmp_path)
+    assert not any(m.training for m in model.modules())
+    count_macs(model, instance_px=model.config.instance_size_px)  # runs the network
+    after = model.state_dict()
+    assert all(torch.equal(before[k], after[k]) for k in before)
