@@ -1,8 +1,8 @@
 # Provenance stamped into weights/siamapn-mobile.pt (metadata["card"]) by
 #   follow export weights --weights runs/train/mobile_cpu/weights_epoch_014.pt \
 #       --out weights/siamapn-mobile.pt --card configs/model_card/siamapn-mobile.yaml \
-#       --inference lr=0.02 --inference window_influence=0.55 --inference penalty_k=0.15 \
-#       --inference lost_score_threshold=0.25
+#       --inference lr=0.02 --inference window_influence=0.65 --inference penalty_k=0.15 \
+#       --inference lost_score_threshold=0.0
 # docs/model-card.md is the human-readable card.
 name: siamapn-mobile
 architecture: SiamAPN (anchor proposal network, fusion, three classification branches, regression) on NanoTrack v2's MobileNetV3-style backbone

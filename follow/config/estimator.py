@@ -15,7 +15,12 @@ class EstimatorConfig(Section):
     """How a tracked box becomes a target estimate (see docs/control.md)."""
 
     min_score: float = Field(
-        default=0.3, ge=0.0, le=1.0, description="Results scoring below this are ignored."
+        default=0.0,
+        ge=0.0,
+        le=1.0,
+        description="Results scoring below this are ignored, on top of the tracker's own "
+        "lost_score (a frame below that never steers): 0 leaves it to the tracker's "
+        "calibration.",
     )
     ground_down_m: float = Field(
         default=0.0, ge=-500.0, le=500.0, description="Flat ground plane, NED down of home (m)."

@@ -272,7 +272,7 @@ def test_a_gap_restarts_the_filter() -> None:
     [
         None,
         Result((300.0, 200.0, 20.0, 50.0), lost=True),
-        Result((300.0, 200.0, 20.0, 50.0), score=0.05),
+        Result((300.0, 200.0, 20.0, 50.0), score=-0.05),  # below the default min_score 0
         Result((300.0, 200.0, 20.0, 50.0), score=math.nan),
         Result((math.nan, 200.0, 20.0, 50.0)),
         Result((300.0, math.inf, 20.0, 50.0)),
@@ -283,6 +283,13 @@ def test_a_gap_restarts_the_filter() -> None:
 )
 def test_unusable_results_give_none(result: Result | None) -> None:
     assert TargetEstimator(CAMERA).update(result, FRAME, _telemetry(), 0.0) is None
+
+
+def test_a_result_below_min_score_gives_none() -> None:
+    strict = TargetEstimator(CAMERA, EstimatorConfig(min_score=0.3))
+    box = (300.0, 200.0, 20.0, 50.0)
+    assert strict.update(Result(box, score=0.29), FRAME, _telemetry(), 0.0) is None
+    assert strict.update(Result(box, score=0.31), FRAME, _telemetry(), 0.0) is not None
 
 
 @pytest.mark.parametrize(
