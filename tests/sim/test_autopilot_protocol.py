@@ -3,16 +3,14 @@
 from __future__ import annotations
 
 import math
-import socket
-import time
 from collections.abc import Iterator
-from typing import Any
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from sim.autopilot import AutopilotConfig, Px4Mode, SimVehicle
 from sim.autopilot.params import MAV_PARAM_TYPE_INT32, encode_param_value
+from tests.sim.mavlink_peer import MavlinkPeer
 from tests.sim.mavsdk_helpers import free_udp_port
 
 # Module-scoped state: its tests stay on one worker under pytest-xdist.
@@ -22,46 +20,10 @@ pytestmark = pytest.mark.xdist_group("test_autopilot_protocol")
 NAN = math.nan
 
 
-class Client:
-    """A raw MAVLink peer listening where MAVSDK would (udpin on the API port)."""
-
-    def __init__(self, port: int) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", port))
-        self.parser = mavlink.MAVLink(None)
-        self.encoder = mavlink.MAVLink(None, srcSystem=245, srcComponent=190)
-        self.vehicle_addr: tuple[str, int] | None = None
-
-    def recv(self, kind: str, timeout_s: float = 3.0, where: Any = None) -> Any:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            self.sock.settimeout(max(0.01, deadline - time.monotonic()))
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except TimeoutError:
-                break
-            self.vehicle_addr = addr
-            for msg in self.parser.parse_buffer(data) or []:
-                if msg.get_type() == kind and (where is None or where(msg)):
-                    return msg
-        raise AssertionError(f"no {kind} within {timeout_s} s")
-
-    def send(self, msg: Any) -> None:
-        if self.vehicle_addr is None:
-            self.recv("HEARTBEAT")
-        assert self.vehicle_addr is not None
-        self.sock.sendto(msg.pack(self.encoder), self.vehicle_addr)
-
-    def command(self, command: int, *params: float, target_component: int = 1) -> Any:
-        p = (list(params) + [NAN] * 7)[:7]
-        self.send(mavlink.MAVLink_command_long_message(1, target_component, command, 0, *p))
-        return self.recv("COMMAND_ACK", where=lambda a: a.command == command)
-
-
 @pytest.fixture(scope="module")
-def link() -> Iterator[tuple[SimVehicle, Client]]:
+def link() -> Iterator[tuple[SimVehicle, MavlinkPeer]]:
     port = free_udp_port()
-    client = Client(port)
+    client = MavlinkPeer(port)
     with SimVehicle(api_port=port, config=AutopilotConfig(boot_health_delay_s=0.2)) as vehicle:
         client.recv("HEARTBEAT", 5)
         yield vehicle, client

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import socket
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -23,6 +22,7 @@ from sim.autopilot import (
 )
 from sim.autopilot.gimbal import pitch_yaw_from_quaternion, quaternion_from_pitch_yaw
 from sim.autopilot.params import MAV_PARAM_TYPE_INT32, encode_param_value
+from tests.sim.mavlink_peer import MavlinkPeer
 from tests.sim.mavsdk_helpers import free_udp_port
 
 DT_S = 0.01
@@ -257,49 +257,10 @@ def test_configure_refuses_bad_ids(bad: tuple[float, float]) -> None:
 # -- the manager on the wire ------------------------------------------------------------
 
 
-class Peer:
-    """A raw MAVLink peer listening on a vehicle link's port (sysid/compid its own)."""
-
-    def __init__(self, port: int, sysid: int, compid: int) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", port))
-        self.parser = mavlink.MAVLink(None)
-        self.encoder = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
-        self.vehicle_addr: tuple[str, int] | None = None
-
-    def recv(self, kind: str, timeout_s: float = 3.0, where: Any = None) -> Any:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            self.sock.settimeout(max(0.01, deadline - time.monotonic()))
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except TimeoutError:
-                break
-            self.vehicle_addr = addr
-            for msg in self.parser.parse_buffer(data) or []:
-                if msg.get_type() == kind and (where is None or where(msg)):
-                    return msg
-        raise AssertionError(f"no {kind} within {timeout_s} s")
-
-    def send(self, msg: Any) -> None:
-        if self.vehicle_addr is None:
-            self.recv("HEARTBEAT")
-        assert self.vehicle_addr is not None
-        self.sock.sendto(msg.pack(self.encoder), self.vehicle_addr)
-
-    def command(self, command: int, *params: float, target_component: int = 1) -> Any:
-        p = (list(params) + [NAN] * 7)[:7]
-        self.send(mavlink.MAVLink_command_long_message(1, target_component, command, 0, *p))
-        return self.recv("COMMAND_ACK", where=lambda a: a.command == command)
-
-    def close(self) -> None:
-        self.sock.close()
-
-
 @pytest.fixture
-def wire() -> Iterator[tuple[SimVehicle, Peer, Peer]]:
+def wire() -> Iterator[tuple[SimVehicle, MavlinkPeer, MavlinkPeer]]:
     api, gcs = free_udp_port(), free_udp_port()
-    app, station = Peer(api, *APP), Peer(gcs, *GCS)
+    app, station = MavlinkPeer(api, *APP), MavlinkPeer(gcs, *GCS)
     config = AutopilotConfig(boot_health_delay_s=0.2, gimbal=GimbalConfig(enabled=True))
     try:
         with SimVehicle(api_port=api, gcs_port=gcs, config=config) as vehicle:
