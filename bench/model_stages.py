@@ -26,6 +26,7 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
 import tracker  # noqa: E402
+from tracker.speed import conv_macs, xcorr_macs  # noqa: E402
 from tracker.weights import load_weights, resolve_weights  # noqa: E402
 
 STAGES = ("backbone", "grader", "new")
@@ -37,13 +38,8 @@ def stage_figures(model: Any) -> dict[str, Any]:
     current: list[str] = []
 
     def hook(module: nn.Module, inputs: tuple[torch.Tensor, ...], output: torch.Tensor) -> None:
-        if not current:
-            return
-        k = module.kernel_size[0] * module.kernel_size[1]  # type: ignore[index]
-        if isinstance(module, nn.ConvTranspose2d):
-            macs[current[0]] += inputs[0].numel() * module.out_channels * k // module.groups
-        else:
-            macs[current[0]] += output.numel() * module.in_channels * k // module.groups  # type: ignore[operator]
+        if current:
+            macs[current[0]] += conv_macs(module, inputs, output)
 
     def enter(stage: str) -> None:
         current.insert(0, stage)
@@ -72,11 +68,8 @@ def stage_figures(model: Any) -> dict[str, Any]:
     finally:
         for h in handles:
             h.remove()
-    cells = out.shape.shape[-1] ** 2
-    xcorr = {
-        "grader": cells * template.apn_kernel.shape[1] * template.apn_kernel.shape[-1] ** 2,
-        "new": cells * template.head_kernel.shape[1] * template.head_kernel.shape[-1] ** 2,
-    }
+    apn_xcorr, head_xcorr = xcorr_macs(template, out.shape.shape[-1] ** 2)
+    xcorr = {"grader": apn_xcorr, "new": head_xcorr}
     stages = {
         s: {
             "params": sum(p.numel() for p in getattr(model, s).parameters()),

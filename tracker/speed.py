@@ -28,10 +28,32 @@ from tracker.siamapn_tracker import SiamAPNTracker
 __all__ = [
     "ModeTiming",
     "OfficialProcedureTracker",
+    "conv_macs",
     "count_macs",
     "matmul_step",
     "time_modes",
+    "xcorr_macs",
 ]
+
+
+def conv_macs(module: nn.Module, inputs: tuple[torch.Tensor, ...], output: torch.Tensor) -> int:
+    """Multiply-accumulates of one forward call of a (transposed) convolution, as a
+    forward hook sees it; 0 for any other module."""
+    if isinstance(module, nn.ConvTranspose2d):
+        k = module.kernel_size[0] * module.kernel_size[1]
+        return inputs[0].numel() * module.out_channels * k // module.groups
+    if isinstance(module, nn.Conv2d):
+        k = module.kernel_size[0] * module.kernel_size[1]
+        return output.numel() * module.in_channels * k // module.groups
+    return 0
+
+
+def xcorr_macs(template: Any, cells: int) -> tuple[int, int]:
+    """Multiply-accumulates of the APN's and the heads' depth-wise correlations with
+    ``template``'s kernels over a score map of ``cells`` cells (they are no modules)."""
+    apn = cells * template.apn_kernel.shape[1] * template.apn_kernel.shape[-1] ** 2
+    head = cells * template.head_kernel.shape[1] * template.head_kernel.shape[-1] ** 2
+    return apn, head
 
 
 def count_macs(model: SiamAPN, exemplar_px: int = 127, instance_px: int = 287) -> dict[str, float]:
@@ -43,12 +65,7 @@ def count_macs(model: SiamAPN, exemplar_px: int = 127, instance_px: int = 287) -
     total = [0]
 
     def hook(module: nn.Module, inputs: tuple[torch.Tensor, ...], output: torch.Tensor) -> None:
-        if isinstance(module, nn.ConvTranspose2d):
-            k = module.kernel_size[0] * module.kernel_size[1]
-            total[0] += inputs[0].numel() * module.out_channels * k // module.groups
-        elif isinstance(module, nn.Conv2d):
-            k = module.kernel_size[0] * module.kernel_size[1]
-            total[0] += output.numel() * module.in_channels * k // module.groups
+        total[0] += conv_macs(module, inputs, output)
 
     handles = [m.register_forward_hook(hook) for m in model.modules()]
     was_training = model.training
@@ -69,11 +86,7 @@ def count_macs(model: SiamAPN, exemplar_px: int = 127, instance_px: int = 287) -
         for h in handles:
             h.remove()
         model.train(was_training)
-    size = out.shape.shape[-1] ** 2
-    xcorr = size * (
-        template.apn_kernel.shape[1] * template.apn_kernel.shape[-1] ** 2
-        + template.head_kernel.shape[1] * template.head_kernel.shape[-1] ** 2
-    )
+    xcorr = sum(xcorr_macs(template, out.shape.shape[-1] ** 2))
     return {
         "per_frame": (frame + xcorr) / 1e9,
         "per_frame_official": (frame + xcorr + kernels) / 1e9,
