@@ -71,10 +71,15 @@ def _onnx(args: argparse.Namespace) -> int:
 def _weights(args: argparse.Namespace) -> int:
     import dataclasses
 
-    import torch
     import yaml
 
-    from tracker.checkpoint import INFERENCE_KEY, load_siamapn, save_checkpoint
+    from tracker.checkpoint import (
+        INFERENCE_KEY,
+        extract_state_dict,
+        load_checkpoint_file,
+        load_siamapn,
+        save_checkpoint,
+    )
     from tracker.config import TrackerConfig
     from tracker.errors import TrackerError
 
@@ -95,8 +100,8 @@ def _weights(args: argparse.Namespace) -> int:
     except (TrackerError, OSError, ValueError, TypeError, yaml.YAMLError) as exc:
         print(f"follow export: {exc}", file=sys.stderr)
         return 2
-    source = torch.load(args.weights, map_location="cpu", weights_only=False)
-    metadata = dict(source.get("metadata") or {}) if isinstance(source, dict) else {}
+    _, _, source_metadata = extract_state_dict(load_checkpoint_file(args.weights))
+    metadata = dict(source_metadata)  # read as safely as the weights (weights_only)
     metadata[INFERENCE_KEY] = inference
     if card is not None:
         metadata["card"] = card
